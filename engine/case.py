@@ -1,0 +1,312 @@
+"""The typed case spec: one contract shared by the CLI, the workflows and the service.
+
+A case is plain data (a dict, from YAML or JSON elsewhere: the engine opens no
+file). `CaseSpec.model_validate(d)` checks every field with physical sense and
+`resolve_case(base, overrides)` applies dotted overrides (``resolution.dx``).
+The derived geometry (zone edges, automatic lengths) lives in `layout()` so that
+every consumer reads the same numbers.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import re
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from engine.waves.stokes import G, check_wave, wavenumber
+
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$"
+_NAME_RE = re.compile(NAME_PATTERN)
+
+PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+# Hard resource ceilings: a case beyond these is refused before anything runs.
+MAX_DURATION_S = 3600.0
+MAX_PARTICLES = 5_000_000
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _suggest_unknown(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            known = set(cls.model_fields)
+            for key in data:
+                if key not in known:
+                    near = difflib.get_close_matches(str(key), sorted(known), n=1, cutoff=0.5)
+                    hint = f"; did you mean '{near[0]}'?" if near else f"; valid keys: {', '.join(sorted(known))}"
+                    raise ValueError(f"unknown key '{key}'{hint}")
+        return data
+
+
+class WaveSpec(_Strict):
+    theory: Literal["stokes2", "airy"] = "stokes2"
+    height: PosFloat = 0.1
+    period: PosFloat = 1.2
+    ramp_periods: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 2.0
+
+
+class TankSpec(_Strict):
+    length: PosFloat | None = 1.0
+    relaxation_length: PosFloat | None = None
+
+
+class BeachSpec(_Strict):
+    slope: Annotated[float, Field(gt=0.01, le=1.0, allow_inf_nan=False)] = 1.0 / 6.0
+    toe_distance: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1.0
+
+
+class ResolutionSpec(_Strict):
+    dx: Annotated[float, Field(gt=0.0005, le=1.0, allow_inf_nan=False)] = 0.02
+    h_over_dx: Annotated[float, Field(ge=1.0, le=2.0, allow_inf_nan=False)] = 1.2
+
+
+class NumericsSpec(_Strict):
+    kernel: Literal["gaussian", "wendland"] = "gaussian"
+    delta: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.1
+    alpha: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.001
+    cfl: Annotated[float, Field(gt=0, le=2.0, allow_inf_nan=False)] = 0.2
+    sound_speed_factor: Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)] = 10.0
+    dt: PosFloat | None = None
+
+
+def _check_name(v: str) -> str:
+    if not _NAME_RE.match(v):
+        raise ValueError(
+            "must be 1-64 characters of letters, digits, '_', '.', '-', starting with a letter or digit"
+        )
+    if ".." in v:
+        raise ValueError("must not contain '..'")
+    return v
+
+
+class GaugeSpec(_Strict):
+    name: str
+    x: FiniteFloat
+
+    _name = field_validator("name")(classmethod(lambda cls, v: _check_name(v)))
+
+
+class ProbeSpec(_Strict):
+    name: str
+    x: FiniteFloat
+    z: FiniteFloat
+
+    _name = field_validator("name")(classmethod(lambda cls, v: _check_name(v)))
+
+
+class OutputSpec(_Strict):
+    gauge_rate_hz: Annotated[float, Field(gt=0, le=10000, allow_inf_nan=False)] = 50.0
+
+
+class AnalysisSpec(_Strict):
+    window: tuple[FiniteFloat, FiniteFloat] | None = None
+
+    @field_validator("window")
+    @classmethod
+    def _ordered(cls, v):
+        if v is not None and not (0 <= v[0] < v[1]):
+            raise ValueError("must be [t0, t1] with 0 <= t0 < t1")
+        return v
+
+
+class CaseSpec(_Strict):
+    name: str = "case"
+    scene: Literal["still_water", "wave_tank", "beach"] = "still_water"
+    water_depth: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = 0.5
+    wave: WaveSpec = WaveSpec()
+    tank: TankSpec = TankSpec()
+    beach: BeachSpec | None = None
+    resolution: ResolutionSpec = ResolutionSpec()
+    numerics: NumericsSpec = NumericsSpec()
+    boundary: Literal["open_relaxation", "relaxation_only", "open_only"] = "open_relaxation"
+    duration: Annotated[float, Field(gt=0, le=MAX_DURATION_S, allow_inf_nan=False)] = 3.0
+    gauges: list[GaugeSpec] = Field(default_factory=list, max_length=64)
+    probes: list[ProbeSpec] = Field(default_factory=list, max_length=64)
+    output: OutputSpec = OutputSpec()
+    analysis: AnalysisSpec = AnalysisSpec()
+    allow_outside_validity: bool = False
+
+    _name = field_validator("name")(classmethod(lambda cls, v: _check_name(v)))
+
+    @model_validator(mode="after")
+    def _physics(self) -> "CaseSpec":
+        d, dx = self.water_depth, self.resolution.dx
+        if d / dx < 10:
+            raise ValueError(f"resolution.dx: {dx} m gives water_depth/dx = {d / dx:.1f}; need >= 10 (use dx <= {d / 10:g})")
+        if self.scene != "still_water":
+            H = self.wave.height
+            if H / dx < 4:
+                raise ValueError(f"resolution.dx: {dx} m gives wave.height/dx = {H / dx:.1f}; need >= 4 (use dx <= {H / 4:g})")
+            try:
+                check_wave(H, self.wave.period, d, self.wave.theory, self.allow_outside_validity)
+            except ValueError as e:
+                raise ValueError(f"wave: {e}") from None
+        if self.scene == "beach" and self.beach is None:
+            raise ValueError("beach: required for scene 'beach' (e.g. {slope: 0.1667, toe_distance: 1.0})")
+        if self.scene == "beach" and self.boundary == "relaxation_only":
+            raise ValueError("boundary: a beach scene needs an open inflow; use open_relaxation or open_only")
+        if self.scene == "still_water" and (self.tank.length is None):
+            raise ValueError("tank.length: a still-water tank needs a length in m")
+        lay = layout(self)
+        for gauge in self.gauges:
+            if not (lay.fluid_x0 - 1e-9 <= gauge.x <= lay.fluid_x1 + 1e-9):
+                raise ValueError(
+                    f"gauges: gauge '{gauge.name}' at x = {gauge.x} m is outside the fluid zone "
+                    f"[{lay.fluid_x0:.4g}, {lay.fluid_x1:.4g}] m"
+                )
+        for probe in self.probes:
+            if not (lay.x_min <= probe.x <= lay.x_max) or not (-lay.depth_at(probe.x) <= probe.z <= 0.0):
+                raise ValueError(f"probes: probe '{probe.name}' at (x={probe.x}, z={probe.z}) is not under water in the tank")
+        if len({g.name for g in self.gauges}) != len(self.gauges):
+            raise ValueError("gauges: names must be unique")
+        if len({p.name for p in self.probes}) != len(self.probes):
+            raise ValueError("probes: names must be unique")
+        c0 = sound_speed(self)
+        h = self.resolution.h_over_dx * dx
+        if self.numerics.dt is not None and self.numerics.dt > 0.3 * h / c0:
+            raise ValueError(
+                f"numerics.dt: {self.numerics.dt:g} s breaks the acoustic bound 0.3 h/c0 = {0.3 * h / c0:.3g} s; "
+                "lower it or set it to null (adaptive)"
+            )
+        n_est = estimate_particles(self)
+        if n_est > MAX_PARTICLES:
+            raise ValueError(f"resolution.dx: about {n_est:,} particles exceeds the limit {MAX_PARTICLES:,}; use a coarser dx")
+        return self
+
+
+def expected_max_speed(spec: CaseSpec) -> float:
+    """The largest flow speed the scene should see (m/s), for the c0 >= 10 u_max rule."""
+    if spec.scene == "still_water":
+        return 0.0
+    d, H, T = spec.water_depth, spec.wave.height, spec.wave.period
+    kd = wavenumber(T, d) * d
+    orbital = math.pi * H / T / math.tanh(kd)
+    if spec.scene == "beach":
+        return max(orbital, math.sqrt(G * H))  # bore / run-up tongue speed ~ sqrt(g H)
+    return orbital
+
+
+def sound_speed(spec: CaseSpec) -> float:
+    """c0 = f_c sqrt(g d) (method.md section 1), raised to 10 u_max if that is larger."""
+    return max(spec.numerics.sound_speed_factor * math.sqrt(G * spec.water_depth), 10.0 * expected_max_speed(spec))
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Derived x-geometry of a case (m). x = 0 is the inflow open boundary."""
+
+    length: float  # tank length from x = 0 to the outflow boundary / end wall / beach top
+    wavelength: float | None
+    relaxation_length: float  # 0 when the variant has none
+    inflow_open: bool
+    outflow_open: bool
+    wall_left: bool
+    wall_right: bool
+    fluid_x0: float  # the fluid zone (between relaxation zones)
+    fluid_x1: float
+    x_min: float  # extent of water, open zones included
+    x_max: float
+    toe_x: float | None
+    slope: float | None
+    depth: float
+    beach_top_z: float | None
+
+    def depth_at(self, x: float) -> float:
+        if self.toe_x is None or x <= self.toe_x:
+            return self.depth
+        return max(self.depth - (x - self.toe_x) * self.slope, 0.0)
+
+
+def layout(spec: CaseSpec) -> Layout:
+    d, dx = spec.water_depth, spec.resolution.dx
+    open_w = 4 * dx
+    if spec.scene == "still_water":
+        L = float(spec.tank.length)
+        return Layout(L, None, 0.0, False, False, True, True, 0.0, L, 0.0, L, None, None, d, None)
+    wl = 2 * math.pi / wavenumber(spec.wave.period, d)
+    has_relax = spec.boundary in ("open_relaxation", "relaxation_only")
+    lr = (spec.tank.relaxation_length or wl) if has_relax else 0.0
+    inflow_open = spec.boundary in ("open_relaxation", "open_only")
+    if spec.scene == "wave_tank":
+        L = spec.tank.length if spec.tank.length is not None else 2 * lr + wl
+        if L <= 2 * lr + 2 * dx:
+            raise ValueError(f"tank.length: {L} m leaves no fluid zone between two relaxation zones of {lr:.4g} m")
+        return Layout(
+            L, wl, lr, inflow_open, inflow_open, not inflow_open, not inflow_open,
+            lr, L - lr, -open_w if inflow_open else 0.0, L + open_w if inflow_open else L,
+            None, None, d, None,
+        )
+    # beach: [open | R1 | toe_distance | slope up to above the run-up]
+    beach = spec.beach
+    toe = lr + beach.toe_distance
+    top_z = max(3.0 * spec.wave.height, 0.3 * d)  # crest of the slope above still water
+    L = toe + (d + top_z) / beach.slope
+    return Layout(
+        L, wl, lr, True, False, False, False, lr, L, -open_w, L, toe, beach.slope, d, top_z
+    )
+
+
+def estimate_particles(spec: CaseSpec) -> int:
+    """Fluid particles (+ about 10 % ghosts/open) before anything runs."""
+    lay = layout(spec)
+    dx = spec.resolution.dx
+    area = spec.water_depth * (lay.x_max - lay.x_min)
+    if lay.toe_x is not None:
+        area -= 0.5 * spec.water_depth**2 / lay.slope
+    return int(1.1 * area / dx**2)
+
+
+# ----------------------------------------------------------------- resolving
+
+def _set_dotted(d: dict, key: str, value: Any) -> None:
+    parts = key.split(".")
+    if not all(parts):
+        raise ValueError(f"--set {key}: empty key part")
+    cur = d
+    for p in parts[:-1]:
+        if not isinstance(cur.get(p), dict):
+            if cur.get(p) is None:
+                cur[p] = {}
+            else:
+                raise ValueError(f"{key}: '{p}' is not a section")
+        cur = cur[p]
+    cur[parts[-1]] = value
+
+
+def resolve_case(base: dict | CaseSpec, overrides: dict[str, Any] | None = None) -> CaseSpec:
+    """Apply dotted overrides to a case dict and validate it (raises ValueError with one line)."""
+    data = base.model_dump(mode="json") if isinstance(base, CaseSpec) else copy.deepcopy(base)
+    if not isinstance(data, dict):
+        raise ValueError("case: must be a mapping of fields")
+    for k, v in (overrides or {}).items():
+        _set_dotted(data, k, v)
+    try:
+        return CaseSpec.model_validate(data)
+    except ValidationError as e:
+        raise ValueError(format_validation_error(e)) from None
+
+
+def format_validation_error(e: ValidationError) -> str:
+    """One line naming the first bad field and the reason."""
+    parts = []
+    for err in e.errors()[:3]:
+        loc = ".".join(str(p) for p in err["loc"]) or "case"
+        msg = err["msg"].removeprefix("Value error, ")
+        parts.append(f"{loc}: {msg}" if not msg.startswith(loc) else msg)
+    return "; ".join(parts)

@@ -1,0 +1,1 @@
+"""Observers: wave gauges, pressure probes, conservation and the divergence guard."""

@@ -1,0 +1,1 @@
+"""One physics term per module: small pure njit kernels over arrays, each writing only row i."""

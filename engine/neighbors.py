@@ -1,0 +1,105 @@
+"""Cell-linked neighbour search: counting sort into cells, then a fixed-width list.
+
+The grid is fixed for a run (the scene's bounding box); a particle outside it
+is reported as escaped. `nbr[i, :nnb[i]]` holds i's neighbours within rc.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+class CellGrid:
+    """A fixed uniform grid of square cells (cell size >= the search radius)."""
+
+    def __init__(self, x_lo: float, x_hi: float, z_lo: float, z_hi: float, cell: float):
+        self.x_lo, self.z_lo, self.cell = x_lo, z_lo, cell
+        self.ncx = max(1, int(math.ceil((x_hi - x_lo) / cell)))
+        self.ncz = max(1, int(math.ceil((z_hi - z_lo) / cell)))
+        self.x_hi = x_lo + self.ncx * cell
+        self.z_hi = z_lo + self.ncz * cell
+        self.cell_start = np.zeros(self.ncx * self.ncz + 1, dtype=np.int64)
+        self.cursor = np.zeros(self.ncx * self.ncz, dtype=np.int64)
+
+
+@njit(cache=True)
+def bin_particles(x, z, n, x_lo, z_lo, inv_cell, ncx, ncz, cell_id, cell_start, cursor, sorted_idx):
+    """Counting sort of particles [0, n) into cells (column-major: cells along x are far apart
+    in memory, cells along z adjacent). Returns the number of particles outside the grid."""
+    ncell = ncx * ncz
+    for c in range(ncell + 1):
+        cell_start[c] = 0
+    out = 0
+    for i in range(n):
+        fx = (x[i] - x_lo) * inv_cell
+        fz = (z[i] - z_lo) * inv_cell
+        if not (fx >= 0.0 and fx < ncx and fz >= 0.0 and fz < ncz):  # also catches NaN
+            cell_id[i] = -1
+            out += 1
+            continue
+        c = int(fx) * ncz + int(fz)
+        cell_id[i] = c
+        cell_start[c + 1] += 1
+    for c in range(ncell):
+        cell_start[c + 1] += cell_start[c]
+        cursor[c] = cell_start[c]
+    for i in range(n):
+        c = cell_id[i]
+        if c >= 0:
+            sorted_idx[cursor[c]] = i
+            cursor[c] += 1
+    return out
+
+
+@njit(parallel=True, cache=True)
+def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, cell_start, sorted_idx,
+               x_lo, z_lo, inv_cell, ncx, ncz, rc2, exclude_self, nbr, nnb):
+    """For each query point q in [q_first, q_last): the particles j within rc, kind[j] != skip_kind.
+
+    Writes only row q. nnb[q] may exceed nbr.shape[1]: the caller then grows nbr and rebuilds.
+    """
+    maxn = nbr.shape[1]
+    for q in prange(q_first, q_last):
+        xq = qx[q]
+        zq = qz[q]
+        cx = int((xq - x_lo) * inv_cell)
+        cz = int((zq - z_lo) * inv_cell)
+        cnt = 0
+        for ix in range(max(cx - 1, 0), min(cx + 2, ncx)):
+            for iz in range(max(cz - 1, 0), min(cz + 2, ncz)):
+                c = ix * ncz + iz
+                for k in range(cell_start[c], cell_start[c + 1]):
+                    j = sorted_idx[k]
+                    if kind[j] == skip_kind or (exclude_self and j == q):
+                        continue
+                    dx = xq - x[j]
+                    dz = zq - z[j]
+                    if dx * dx + dz * dz < rc2:
+                        if cnt < maxn:
+                            nbr[q, cnt] = j
+                        cnt += 1
+        nnb[q] = cnt
+
+
+class NeighborList:
+    """Owns the fixed-width neighbour table and grows it when a row overflows."""
+
+    def __init__(self, capacity: int, width: int = 64):
+        self.nbr = np.zeros((capacity, width), dtype=np.int32)
+        self.nnb = np.zeros(capacity, dtype=np.int32)
+
+    def build(self, qx, qz, q_first, q_last, x, z, kind, skip_kind, grid: CellGrid, sorted_idx, rc, exclude_self):
+        if self.nbr.shape[0] < qx.shape[0]:
+            self.nbr = np.zeros((qx.shape[0], self.nbr.shape[1]), dtype=np.int32)
+            self.nnb = np.zeros(qx.shape[0], dtype=np.int32)
+        while True:
+            build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, grid.cell_start, sorted_idx,
+                       grid.x_lo, grid.z_lo, 1.0 / grid.cell, grid.ncx, grid.ncz, rc * rc, exclude_self,
+                       self.nbr, self.nnb)
+            most = int(self.nnb[q_first:q_last].max()) if q_last > q_first else 0
+            if most <= self.nbr.shape[1]:
+                return most
+            self.nbr = np.zeros((self.nbr.shape[0], most + 16), dtype=np.int32)

@@ -1,0 +1,73 @@
+"""Wall polylines: signed distance, nearest points, mirror points, and ghost lattices.
+
+A wall is an open polyline with the fluid on its left (normals are the segment
+directions turned counter-clockwise). Each ghost belongs to its nearest wall
+segment; a ghost nearest to a vertex (a corner) mirrors through that vertex.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+def segment_normals(poly: np.ndarray) -> np.ndarray:
+    d = np.diff(poly, axis=0)
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    return np.stack([-d[:, 1], d[:, 0]], axis=1)
+
+
+def nearest_on_polyline(px: np.ndarray, pz: np.ndarray, poly: np.ndarray):
+    """Signed distance (positive on the fluid side), nearest point and unit normal for points."""
+    nrm = segment_normals(poly)
+    best = np.full(px.shape, np.inf)
+    near = np.zeros((px.size, 2))
+    sign_n = np.zeros((px.size, 2))
+    for s in range(len(poly) - 1):
+        a, b = poly[s], poly[s + 1]
+        ab = b - a
+        t = ((px - a[0]) * ab[0] + (pz - a[1]) * ab[1]) / (ab @ ab)
+        tc = np.clip(t, 0.0, 1.0)
+        qx, qz = a[0] + tc * ab[0], a[1] + tc * ab[1]
+        dist = np.hypot(px - qx, pz - qz)
+        # pseudo-normal: the segment's inside it; at a vertex the mean of the two segments'
+        pn = np.tile(nrm[s], (px.size, 1))
+        at_a, at_b = tc <= 0.0, tc >= 1.0
+        if s > 0:
+            pn[at_a] = nrm[s] + nrm[s - 1]
+        if s < len(poly) - 2:
+            pn[at_b] = nrm[s] + nrm[s + 1]
+        better = dist < best - 1e-14
+        best = np.where(better, dist, best)
+        near[better] = np.stack([qx, qz], axis=1)[better]
+        sign_n[better] = pn[better]
+    side = np.sign((px - near[:, 0]) * sign_n[:, 0] + (pz - near[:, 1]) * sign_n[:, 1])
+    side[side == 0] = 1.0
+    return side * best, near
+
+
+@njit(cache=True)
+def count_behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol):
+    """Fluid particles whose signed distance to the nearest wall segment is below -tol."""
+    count = 0
+    nseg = seg.shape[0] - 1
+    for i in range(first, n):
+        if kind[i] != fluid_kind:
+            continue
+        best = 1e300
+        sd = 0.0
+        for s in range(nseg):
+            ax, az = seg[s, 0], seg[s, 1]
+            bx, bz = seg[s + 1, 0], seg[s + 1, 1]
+            abx, abz = bx - ax, bz - az
+            t = ((x[i] - ax) * abx + (z[i] - az) * abz) / (abx * abx + abz * abz)
+            if t < 0.0 or t > 1.0:
+                continue  # only the segment interiors decide (a vertex is never crossed alone)
+            qx, qz = ax + t * abx, az + t * abz
+            d2 = (x[i] - qx) ** 2 + (z[i] - qz) ** 2
+            if d2 < best:
+                best = d2
+                sd = (x[i] - qx) * seg_n[s, 0] + (z[i] - qz) * seg_n[s, 1]
+        if best < 1e299 and sd < -tol:
+            count += 1
+    return count

@@ -1,0 +1,348 @@
+"""The simulation loop: a container of state, scheme, schedules and observers.
+
+`Simulation(spec).run()` steps the particles until `duration`, asking each
+schedule whether an observer is due; gauge sampling lands exactly on its times
+(the step is shortened to meet it). The engine returns arrays: writing files is
+the caller's business (workflows/).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from engine.case import CaseSpec
+from engine.diagnostics.gauges import probe_values, surface_levels
+from engine.diagnostics.guard import REASONS, field_extremes
+from engine.integrators import corrector, predictor, save_state
+from engine.kernels.density_gradient import density_gradient
+from engine.kernels.forces import FLUID, OPEN, WALL, fluid_rates
+from engine.kernels.ghosts import update_ghosts
+from engine.neighbors import CellGrid, NeighborList, bin_particles
+from engine.scene import Scene, build_scene
+from engine.scene.walls import count_behind_walls
+
+PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "p", "m", "kind",
+                   "x0", "z0", "u0", "w0", "rho_0", "ax", "az", "drho", "gradx", "gradz", "cell_id")
+
+
+class Particles:
+    """Structure of arrays with spare capacity: ghosts in [0, ng), the rest in [ng, n)."""
+
+    def __init__(self, scene: Scene, spare: float = 0.3):
+        n = scene.x.size
+        self.n = n
+        self.ng = scene.ng
+        cap = int(n * (1 + spare)) + 1024
+        f64 = lambda: np.zeros(cap)  # noqa: E731
+        self.x, self.z, self.u, self.w = f64(), f64(), f64(), f64()
+        self.rho, self.p, self.m = f64(), f64(), f64()
+        self.kind = np.full(cap, -1, dtype=np.int8)
+        self.x0, self.z0, self.u0, self.w0, self.rho_0 = f64(), f64(), f64(), f64(), f64()
+        self.ax, self.az, self.drho, self.gradx, self.gradz = f64(), f64(), f64(), f64(), f64()
+        self.cell_id = np.zeros(cap, dtype=np.int64)
+        for name in ("x", "z", "rho", "p", "m", "kind"):
+            getattr(self, name)[:n] = getattr(scene, name)
+        self.sorted_idx = np.zeros(cap, dtype=np.int64)
+
+    @property
+    def capacity(self) -> int:
+        return self.x.size
+
+    def reserve(self, n_needed: int) -> bool:
+        """Grow (by half again) when n_needed exceeds capacity; True when arrays moved."""
+        if n_needed <= self.capacity:
+            return False
+        cap = max(n_needed, int(self.capacity * 1.5))
+        for name in PARTICLE_FIELDS + ("sorted_idx",):
+            old = getattr(self, name)
+            new = np.zeros(cap, dtype=old.dtype) if name != "kind" else np.full(cap, -1, dtype=np.int8)
+            new[: old.size] = old
+            setattr(self, name, new)
+        return True
+
+    def compact(self, keep: np.ndarray) -> None:
+        """Remove particles [ng, n) where keep is False (keep has length n - ng), preserving order."""
+        idx = self.ng + np.flatnonzero(keep)
+        k = idx.size
+        for name in PARTICLE_FIELDS:
+            arr = getattr(self, name)
+            arr[self.ng: self.ng + k] = arr[idx]
+        self.n = self.ng + k
+
+    def fluid_mass(self, x_lo: float, x_hi: float) -> float:
+        s = slice(self.ng, self.n)
+        sel = (self.kind[s] == FLUID) & (self.x[s] >= x_lo) & (self.x[s] <= x_hi)
+        return float(self.m[s][sel].sum())
+
+
+# ------------------------------------------------------------------ schedules
+
+@dataclass
+class TimeInterval:
+    """Due every `interval` simulated seconds, starting at t = 0."""
+
+    interval: float
+    next_time: float = 0.0
+
+    def due(self, t: float) -> bool:
+        return t >= self.next_time - 1e-9 * self.interval
+
+    def advance(self) -> None:
+        self.next_time += self.interval
+
+
+@dataclass
+class IterationInterval:
+    every: int
+
+    def due_step(self, step: int) -> bool:
+        return step % self.every == 0
+
+
+class Diverged(Exception):
+    def __init__(self, code: str, t: float, detail: str):
+        super().__init__(f"{REASONS.get(code, code)} at t = {t:.4f} s: {detail}")
+        self.code, self.t, self.detail = code, t, detail
+
+
+@dataclass
+class SimulationResult:
+    status: str  # completed | diverged
+    reason_code: str | None
+    reason: str | None
+    t_end: float
+    steps: int
+    wall_time_s: float
+    particles: int  # mean number of particles (all kinds) over the run
+    particle_steps: float
+    dt_mean: float
+    c0: float
+    nu: float
+    dx: float
+    h: float
+    times: np.ndarray
+    eta: np.ndarray  # (time, gauge)
+    pressure: np.ndarray  # (time, probe)
+    mass: np.ndarray  # fluid mass in [0, length] at each sample time
+    n_particles: np.ndarray  # particle count at each sample time
+    max_speed: np.ndarray  # max fluid speed at each sample time
+    timings: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+
+class Simulation:
+    """Owns particles, neighbour structures, boundary and observers; `run()` steps to the end."""
+
+    def __init__(self, spec: CaseSpec, progress: Callable[[dict], None] | None = None,
+                 progress_interval_s: float = 0.5, should_stop: Callable[[], bool] | None = None):
+        self.spec = spec
+        self.scene = build_scene(spec)
+        sc = self.scene
+        self.P = Particles(sc)
+        self.grid = CellGrid(*sc.bounds, cell=sc.rc)
+        width = int(math.pi * (sc.rc / sc.dx) ** 2 * 1.5) + 16
+        self.nlist = NeighborList(self.P.capacity, width)
+        self.mlist = NeighborList(max(sc.ng, 1), width)
+        num = spec.numerics
+        self.h, self.rc, self.kernel = sc.h, sc.rc, sc.kernel
+        self.c0, self.rho0, self.gravity = sc.c0, sc.rho0, sc.gravity
+        self.alpha, self.delta, self.cfl = num.alpha, num.delta, num.cfl
+        self.dt_fixed = num.dt
+        self.nu = self.alpha * self.h * self.c0 / (2 * (2 + 2))
+        self.t = 0.0
+        self.steps = 0
+        self.progress = progress
+        self.progress_interval_s = progress_interval_s
+        self.should_stop = should_stop
+        self.timings = {k: 0.0 for k in ("neighbors", "walls", "density_gradient", "forces",
+                                          "integration", "open_boundary", "diagnostics")}
+        self.boundary = None
+        if spec.scene != "still_water":
+            from engine.boundary import make_boundary
+
+            self.boundary = make_boundary(self)
+        lay = sc.layout
+        self.tank_x = (0.0, lay.length)
+        self.gauge_x = np.array([g.x for g in spec.gauges], dtype=np.float64)
+        self.probe_x = np.array([p.x for p in spec.probes], dtype=np.float64)
+        self.probe_z = np.array([p.z for p in spec.probes], dtype=np.float64)
+        self.sampler = TimeInterval(1.0 / spec.output.gauge_rate_hz)
+        self._samples: dict[str, list] = {k: [] for k in ("t", "eta", "p", "mass", "n", "umax")}
+        self._umax = 0.0
+        self._amax = 0.0
+        self.n_initial = self.P.n
+
+    # ---------------------------------------------------------------- physics
+    def _bin(self) -> int:
+        P, g = self.P, self.grid
+        return bin_particles(P.x, P.z, P.n, g.x_lo, g.z_lo, 1.0 / g.cell, g.ncx, g.ncz,
+                             P.cell_id, g.cell_start, g.cursor, P.sorted_idx)
+
+    def neighbor_search(self) -> None:
+        t0 = time.perf_counter()
+        P = self.P
+        if P.capacity > self.nlist.nbr.shape[0]:
+            self.nlist = NeighborList(P.capacity, self.nlist.nbr.shape[1])
+        out = self._bin()
+        if out:
+            raise Diverged("escaped_domain", self.t, f"{out} particle(s) outside the domain box")
+        self.nlist.build(P.x, P.z, P.ng, P.n, P.x, P.z, P.kind, -99, self.grid, P.sorted_idx,
+                         self.rc, True)
+        sc = self.scene
+        if sc.ng:
+            self.mlist.build(sc.xm, sc.zm, 0, sc.ng, P.x, P.z, P.kind, WALL, self.grid, P.sorted_idx,
+                             self.rc, False)
+        self.timings["neighbors"] += time.perf_counter() - t0
+
+    def evaluate(self) -> None:
+        """Rates (ax, az, drho) at the current positions and fields."""
+        P, sc = self.P, self.scene
+        t0 = time.perf_counter()
+        if sc.ng:
+            update_ghosts(sc.ng, P.x, P.z, sc.xm, sc.zm, sc.nx, sc.nz, self.mlist.nbr, self.mlist.nnb,
+                          P.x, P.z, P.u, P.w, P.rho, P.p, P.m, self.h, self.kernel, self.rho0, self.c0,
+                          self.gravity, False)
+        t1 = time.perf_counter()
+        density_gradient(P.ng, P.n, P.x, P.z, P.rho, P.m, self.nlist.nbr, self.nlist.nnb, self.h,
+                         self.kernel, P.gradx, P.gradz)
+        t2 = time.perf_counter()
+        fluid_rates(P.ng, P.n, P.x, P.z, P.u, P.w, P.rho, P.p, P.m, P.kind, P.gradx, P.gradz,
+                    self.nlist.nbr, self.nlist.nnb, self.h, self.kernel, self.c0, self.rho0,
+                    self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho)
+        t3 = time.perf_counter()
+        self.timings["walls"] += t1 - t0
+        self.timings["density_gradient"] += t2 - t1
+        self.timings["forces"] += t3 - t2
+
+    def stable_dt(self) -> float:
+        h = self.h
+        umax, amax = self._umax, self._amax
+        bound = min(h / (self.c0 + umax), math.sqrt(h / amax) if amax > 0 else math.inf, h * h / self.nu if self.nu > 0 else math.inf)
+        if self.dt_fixed is not None:
+            limit = 0.3 * min(h / (self.c0 + umax), math.sqrt(h / amax) if amax > 0 else math.inf)
+            if self.dt_fixed > limit:
+                raise Diverged("dt_bound", self.t, f"fixed dt {self.dt_fixed:g} s > 0.3 h/(c0+|u|max) = {limit:.3g} s (|u|max = {umax:.3g} m/s)")
+            return self.dt_fixed
+        return self.cfl * bound
+
+    def _guard(self) -> None:
+        P = self.P
+        umax, amax, rmin, rmax, bad = field_extremes(P.ng, P.n, P.kind, P.u, P.w, P.rho, P.ax, P.az)
+        if bad:
+            raise Diverged("nan", self.t, f"{bad} fluid particle(s) with non-finite fields")
+        if rmin < 0.8 * self.rho0 or rmax > 1.2 * self.rho0:
+            raise Diverged("density_out_of_band", self.t, f"rho/rho0 in [{rmin / self.rho0:.3f}, {rmax / self.rho0:.3f}]")
+        if P.n - P.ng > 2 * (self.n_initial - P.ng):
+            raise Diverged("particle_count_runaway", self.t, f"{P.n - P.ng} mobile particles, started with {self.n_initial - P.ng}")
+        self._umax, self._amax = umax, amax
+
+    def step(self, dt_limit: float = math.inf) -> float:
+        P = self.P
+        if self.boundary is not None:
+            t0 = time.perf_counter()
+            self.boundary.before_step(self.t)
+            self.timings["open_boundary"] += time.perf_counter() - t0
+        self.neighbor_search()
+        self.evaluate()
+        self._guard()
+        dt = min(self.stable_dt(), dt_limit)
+        t0 = time.perf_counter()
+        save_state(P.ng, P.n, P.x, P.z, P.u, P.w, P.rho, P.x0, P.z0, P.u0, P.w0, P.rho_0)
+        predictor(P.ng, P.n, P.kind, P.x, P.z, P.u, P.w, P.rho, P.p, P.ax, P.az, P.drho,
+                  P.x0, P.z0, P.u0, P.w0, P.rho_0, dt, self.rho0, self.c0)
+        self.timings["integration"] += time.perf_counter() - t0
+        if self.boundary is not None:
+            t0 = time.perf_counter()
+            self.boundary.mid_step(self.t + 0.5 * dt)
+            self.timings["open_boundary"] += time.perf_counter() - t0
+        self.evaluate()
+        t0 = time.perf_counter()
+        corrector(P.ng, P.n, P.kind, P.x, P.z, P.u, P.w, P.rho, P.p, P.ax, P.az, P.drho,
+                  P.x0, P.z0, P.u0, P.w0, P.rho_0, dt, self.rho0, self.c0)
+        self.timings["integration"] += time.perf_counter() - t0
+        self.t += dt
+        self.steps += 1
+        if self.boundary is not None:
+            t0 = time.perf_counter()
+            self.boundary.after_step(self.t, dt)
+            self.timings["open_boundary"] += time.perf_counter() - t0
+        if self.steps % 20 == 0:
+            sc = self.scene
+            crossed = count_behind_walls(P.ng, P.n, P.x, P.z, P.kind, FLUID, sc.walls, sc.wall_normals, 0.0)
+            if crossed:
+                raise Diverged("wall_penetration", self.t, f"{crossed} fluid particle(s) behind a wall")
+        return dt
+
+    # ------------------------------------------------------------ observation
+    def sample(self) -> None:
+        t0 = time.perf_counter()
+        P, g, sc = self.P, self.grid, self.scene
+        self._bin()
+        eta = np.full(self.gauge_x.size, np.nan)
+        if self.gauge_x.size:
+            surface_levels(self.gauge_x, sc.z_crest + self.rc, -sc.spec.water_depth, sc.dx / 5, P.x, P.z,
+                           P.m, P.rho, P.kind, g.cell_start, P.sorted_idx, g.x_lo, g.z_lo, 1.0 / g.cell,
+                           g.ncx, g.ncz, self.h, self.kernel, eta)
+        pr = np.full(self.probe_x.size, np.nan)
+        if self.probe_x.size:
+            probe_values(self.probe_x, self.probe_z, P.x, P.z, P.m, P.rho, P.kind, P.p, g.cell_start,
+                         P.sorted_idx, g.x_lo, g.z_lo, 1.0 / g.cell, g.ncx, g.ncz, self.h, self.kernel, pr)
+        s = self._samples
+        s["t"].append(self.t)
+        s["eta"].append(eta)
+        s["p"].append(pr)
+        s["mass"].append(P.fluid_mass(*self.tank_x))
+        s["n"].append(P.n)
+        s["umax"].append(self._umax)
+        self.timings["diagnostics"] += time.perf_counter() - t0
+
+    def run(self) -> SimulationResult:
+        duration = self.spec.duration
+        status, code, reason = "completed", None, None
+        wall0 = time.perf_counter()
+        last_report = wall0
+        dt_sum = 0.0
+        n_sum = 0.0
+        report_steps = 0
+        try:
+            while True:
+                if self.sampler.due(self.t):
+                    self.sample()
+                    self.sampler.advance()
+                if self.t >= duration - 1e-12:
+                    break
+                limit = min(self.sampler.next_time, duration) - self.t
+                dt = self.step(limit)
+                dt_sum += dt
+                n_sum += self.P.n
+                now = time.perf_counter()
+                if now - last_report >= self.progress_interval_s:
+                    if self.progress is not None:
+                        self.progress({"t": self.t, "duration": duration, "particles": self.P.n,
+                                       "steps": self.steps,
+                                       "steps_per_s": (self.steps - report_steps) / (now - last_report)})
+                    if self.should_stop is not None and self.should_stop():
+                        status, code, reason = "cancelled", "cancelled", f"cancelled at t = {self.t:.3f} s"
+                        break
+                    last_report, report_steps = now, self.steps
+        except Diverged as e:
+            status, code, reason = "diverged", e.code, str(e)
+        wall = time.perf_counter() - wall0
+        s = self._samples
+        steps = max(self.steps, 1)
+        return SimulationResult(
+            status=status, reason_code=code, reason=reason, t_end=self.t, steps=self.steps,
+            wall_time_s=wall, particles=int(round(n_sum / steps)) if self.steps else self.P.n,
+            particle_steps=n_sum, dt_mean=dt_sum / steps, c0=self.c0, nu=self.nu,
+            dx=self.scene.dx, h=self.h,
+            times=np.array(s["t"]), eta=np.array(s["eta"]).reshape(len(s["t"]), -1),
+            pressure=np.array(s["p"]).reshape(len(s["t"]), -1), mass=np.array(s["mass"]),
+            n_particles=np.array(s["n"]), max_speed=np.array(s["umax"]),
+            timings=dict(self.timings),
+            extra=self.boundary.report() if self.boundary is not None else {},
+        )
