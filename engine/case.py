@@ -306,7 +306,7 @@ def format_validation_error(e: ValidationError) -> str:
     """One line naming the first bad field and the reason."""
     parts = []
     for err in e.errors()[:3]:
-        loc = ".".join(str(p) for p in err["loc"]) or "case"
+        loc = ".".join(str(p) for p in err["loc"])
         msg = err["msg"].removeprefix("Value error, ")
-        parts.append(f"{loc}: {msg}" if not msg.startswith(loc) else msg)
+        parts.append(f"{loc}: {msg}" if loc and not msg.startswith(loc) else msg)
     return "; ".join(parts)

@@ -176,6 +176,11 @@ class Simulation:
         self._umax = 0.0
         self._amax = 0.0
         self.n_initial = self.P.n
+        self.observers: dict[str, tuple[TimeInterval, Callable[["Simulation"], None]]] = {}
+
+    def add_observer(self, name: str, interval_s: float, fn: Callable[["Simulation"], None]) -> None:
+        """Call fn(sim) every interval_s simulated seconds (from t = 0); fn reads, never writes, state."""
+        self.observers[name] = (TimeInterval(interval_s), fn)
 
     # ---------------------------------------------------------------- physics
     def _bin(self) -> int:
@@ -314,9 +319,14 @@ class Simulation:
                 if self.sampler.due(self.t):
                     self.sample()
                     self.sampler.advance()
+                for sched, fn in self.observers.values():
+                    if sched.due(self.t):
+                        fn(self)
+                        sched.advance()
                 if self.t >= duration - 1e-12:
                     break
-                limit = min(self.sampler.next_time, duration) - self.t
+                next_due = min([self.sampler.next_time] + [s.next_time for s, _ in self.observers.values()])
+                limit = min(next_due, duration) - self.t
                 dt = self.step(limit)
                 dt_sum += dt
                 n_sum += self.P.n

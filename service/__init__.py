@@ -1,0 +1,1 @@
+"""wavetank service: the CLI and the FastAPI application (nothing imports this package)."""

@@ -1,0 +1,121 @@
+"""Turn a simulation result into the metrics of summary.json (method.md section 6).
+
+`analyse(spec, result)` returns a flat dict: every metric a later issue adds is a
+key here, None (with a `<key>_reason`) when it does not apply or cannot be computed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from engine.case import CaseSpec, layout
+from engine.waves.stokes import eta_series, group_velocity, theory_order, wavenumber
+from validation import metrics
+
+METRIC_KEYS = ("mae_a", "mae_p", "n_extrema", "reflection_coefficient", "wave_height_m",
+               "wave_height_ref_m", "water_level_drift_m", "mass_change_rel")
+
+
+def reference_series(spec: CaseSpec, times: np.ndarray) -> np.ndarray:
+    """eta_ref(time, gauge): the incident theoretical wave at each gauge (zeros for still water)."""
+    ref = np.zeros((times.size, len(spec.gauges)))
+    if spec.scene == "still_water":
+        return ref
+    w = spec.wave
+    k = wavenumber(w.period, spec.water_depth)
+    order = theory_order(w.theory)
+    for g, gauge in enumerate(spec.gauges):
+        ref[:, g] = eta_series(gauge.x, times.astype(np.float64), w.height, w.period, spec.water_depth,
+                               k, order, w.ramp_periods * w.period)
+    return ref
+
+
+def analysis_window(spec: CaseSpec, x_gauge: float | None = None) -> tuple[float, float]:
+    """[t0, t1]: after the ramp and the travel time from R1's fluid-side edge, plus one period."""
+    if spec.analysis.window is not None:
+        return spec.analysis.window
+    if spec.scene == "still_water":
+        return (min(1.0, 0.5 * spec.duration), spec.duration)
+    lay = layout(spec)
+    T = spec.wave.period
+    xg = x_gauge if x_gauge is not None else lay.fluid_x1
+    travel = max(xg - lay.fluid_x0, 0.0) / group_velocity(T, spec.water_depth)
+    t0 = spec.wave.ramp_periods * T + travel + T
+    return (min(t0, spec.duration), spec.duration)
+
+
+def _tail_window(spec: CaseSpec, t_end: float) -> tuple[float, float]:
+    """The last whole periods (at least 2 T, or the last second for still water)."""
+    span = 1.0 if spec.scene == "still_water" else 2 * spec.wave.period
+    return (max(t_end - span, 0.0), t_end + 1e-9)
+
+
+def analyse(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, mass: np.ndarray) -> dict:
+    out: dict = {k: None for k in METRIC_KEYS}
+    eta_ref = reference_series(spec, times)
+    t_end = float(times[-1]) if times.size else 0.0
+    tail = _tail_window(spec, t_end)
+    sel = (times >= tail[0]) & (times <= tail[1])
+    if eta.size and sel.any():
+        dev = np.nanmean(eta[sel] - eta_ref[sel], axis=0)
+        out["water_level_drift_m"] = float(np.nanmean(dev - (eta[0] - eta_ref[0])))
+    if mass.size and mass[0] > 0 and sel.any():
+        out["mass_change_rel"] = float((mass[sel].mean() - mass[0]) / mass[0])
+    if spec.scene == "still_water" or not spec.gauges:
+        out["mae_a_reason"] = "no wave" if spec.scene == "still_water" else "no gauge"
+        return out
+    w = spec.wave
+    per_gauge = []
+    for g, gauge in enumerate(spec.gauges):
+        win = analysis_window(spec, gauge.x)
+        if win[1] - win[0] < 2 * w.period:
+            per_gauge.append(None)
+            continue
+        r = metrics.mae(times, eta[:, g], eta_ref[:, g], w.height, w.period, window=win)
+        r["wave_height_m"] = metrics.wave_height(times, eta[:, g], window=win)
+        r["wave_height_ref_m"] = metrics.wave_height(times, eta_ref[:, g], window=win)
+        per_gauge.append(r)
+    first = per_gauge[0]
+    if first is None or first.get("mae_a") is None:
+        out["mae_a_reason"] = "analysis window shorter than two periods after ramp-up and travel"
+    else:
+        for key in ("mae_a", "mae_p", "n_extrema", "wave_height_m", "wave_height_ref_m"):
+            v = first[key]
+            out[key] = None if v is None or (isinstance(v, float) and math.isnan(v)) else v
+    out["gauges"] = {gauge.name: r for gauge, r in zip(spec.gauges, per_gauge)}
+    out.update(reflection(spec, times, eta))
+    return out
+
+
+def reflection_gauges(spec: CaseSpec) -> list[tuple[float, float]] | None:
+    """A gauge pair in the fluid zone for Goda-Suzuki: dl = L/4 around the zone's centre."""
+    if spec.scene == "still_water":
+        return None
+    lay = layout(spec)
+    L = lay.wavelength
+    dl = 0.25 * L
+    x_end = lay.fluid_x1 if lay.toe_x is None else lay.toe_x
+    if x_end - lay.fluid_x0 < dl + 2 * spec.resolution.dx:
+        return None
+    xc = 0.5 * (lay.fluid_x0 + x_end)
+    return [(xc - dl / 2, xc + dl / 2)]
+
+
+def reflection(spec: CaseSpec, times: np.ndarray, eta: np.ndarray) -> dict:
+    names = [g.name for g in spec.gauges]
+    if "kr_a" not in names or "kr_b" not in names:
+        return {"reflection_coefficient": None, "reflection_coefficient_reason": "no reflection gauge pair (kr_a, kr_b)"}
+    ia, ib = names.index("kr_a"), names.index("kr_b")
+    xa, xb = spec.gauges[ia].x, spec.gauges[ib].x
+    k = wavenumber(spec.wave.period, spec.water_depth)
+    win = analysis_window(spec, xb)
+    if win[1] - win[0] < 2 * spec.wave.period:
+        return {"reflection_coefficient": None, "reflection_coefficient_reason": "analysis window too short"}
+    try:
+        r = metrics.goda_suzuki(times, eta[:, ia], eta[:, ib], xb - xa, k, spec.wave.period, window=win)
+    except ValueError as e:
+        return {"reflection_coefficient": None, "reflection_coefficient_reason": str(e)}
+    return {"reflection_coefficient": float(r["kr"]), "incident_amplitude_m": float(r["a_incident"]),
+            "reflected_amplitude_m": float(r["a_reflected"])}

@@ -1,0 +1,1 @@
+"""wavetank workflows: case specs to runs, NetCDF gauges, the content-addressed store, campaigns on Dask."""

@@ -1,0 +1,74 @@
+"""The gauges file: CF-1.8 discrete-sampling-geometry time series (references.md, NetCDF conventions)."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from engine.case import CaseSpec
+
+
+def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso: str, versions: dict) -> xr.Dataset:
+    g_names = [g.name for g in spec.gauges]
+    p_names = [p.name for p in spec.probes]
+    ds = xr.Dataset(
+        data_vars={
+            "eta": (("time", "gauge"), np.asarray(eta, dtype=np.float64).reshape(len(times), len(g_names)), {
+                "units": "m", "long_name": "free-surface elevation above still water level",
+                "standard_name": "sea_surface_height_above_mean_sea_level", "coordinates": "x"}),
+            "eta_ref": (("time", "gauge"), np.asarray(eta_ref, dtype=np.float64).reshape(len(times), len(g_names)), {
+                "units": "m", "long_name": "incident wave elevation from wave theory (reference)"}),
+            "pressure": (("time", "probe"), np.asarray(pressure, dtype=np.float64).reshape(len(times), len(p_names)), {
+                "units": "Pa", "long_name": "water pressure at probe (gauge pressure, hydrostatic included)",
+                "standard_name": "sea_water_pressure_due_to_sea_water", "coordinates": "probe_x probe_z"}),
+        },
+        coords={
+            "time": ("time", np.asarray(times, dtype=np.float64), {
+                "units": f"seconds since {run_start_iso}", "calendar": "standard", "standard_name": "time",
+                "long_name": "simulated time since the start of the run", "axis": "T"}),
+            "gauge": ("gauge", np.array(g_names, dtype=object), {"cf_role": "timeseries_id", "long_name": "wave gauge name"}),
+            "probe": ("probe", np.array(p_names, dtype=object), {"long_name": "pressure probe name"}),
+            "x": ("gauge", np.array([g.x for g in spec.gauges], dtype=np.float64), {
+                "units": "m", "long_name": "gauge position from the inflow boundary", "axis": "X"}),
+            "probe_x": ("probe", np.array([p.x for p in spec.probes], dtype=np.float64), {"units": "m", "long_name": "probe x"}),
+            "probe_z": ("probe", np.array([p.z for p in spec.probes], dtype=np.float64), {
+                "units": "m", "long_name": "probe height above still water level", "positive": "up"}),
+        },
+        attrs={
+            "Conventions": "CF-1.8", "featureType": "timeSeries", "title": f"wavetank gauges: {spec.name}",
+            "source": "wavetank delta-SPH numerical wave tank", "case": json.dumps(spec.model_dump(mode="json")),
+            "versions": json.dumps(versions),
+        },
+    )
+    return ds
+
+
+def write_atomic_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_netcdf_atomic(ds: xr.Dataset, path: Path) -> None:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,99 @@
+"""`run_case(spec, out_dir)`: one case to gauges.nc, summary.json and case.yaml (a plain function Dask submits)."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import platform
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+import engine
+from engine.case import CaseSpec, resolve_case
+from engine.simulation import Simulation
+from validation.analysis import analyse, reference_series, reflection_gauges
+from workflows.netcdf import gauges_dataset, write_atomic_bytes, write_netcdf_atomic
+from workflows.specs import to_yaml
+
+SUMMARY_KEYS = ("status", "particles", "steps", "wall_time_s", "particle_steps_per_s", "dx", "c0", "dt_mean",
+                "water_level_drift_m")
+
+
+def versions() -> dict:
+    import numba
+    import xarray
+
+    return {"wavetank": engine.__version__, "numpy": np.__version__, "numba": numba.__version__,
+            "xarray": xarray.__version__, "python": platform.python_version()}
+
+
+def with_analysis_gauges(spec: CaseSpec) -> CaseSpec:
+    """Add the reflection gauge pair (kr_a, kr_b) a wave case needs when it has none."""
+    names = {g.name for g in spec.gauges}
+    pairs = reflection_gauges(spec)
+    if not pairs or {"kr_a", "kr_b"} <= names:
+        return spec
+    xa, xb = pairs[0]
+    data = spec.model_dump(mode="json")
+    data["gauges"] = data["gauges"] + [{"name": "kr_a", "x": round(xa, 6)}, {"name": "kr_b", "x": round(xb, 6)}]
+    return resolve_case(data)
+
+
+def _clean(v):
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, (np.floating, float)):
+        return None if not math.isfinite(float(v)) else float(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], None] | None = None,
+             should_stop: Callable[[], bool] | None = None) -> dict:
+    """Run one case and write its three files into out_dir (created); returns the summary dict."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    spec = with_analysis_gauges(spec)
+    started = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0)
+    wall0 = time.perf_counter()
+    sim = Simulation(spec, progress=progress, should_stop=should_stop)
+    setup_s = time.perf_counter() - wall0
+    res = sim.run()
+    metrics = analyse(spec, res.times, res.eta, res.mass)
+    eta_ref = reference_series(spec, res.times)
+    summary = {
+        "case": spec.name,
+        "status": res.status,
+        "reason_code": res.reason_code,
+        "reason": res.reason,
+        "particles": res.particles,
+        "particles_max": int(res.n_particles.max()) if res.n_particles.size else res.particles,
+        "steps": res.steps,
+        "t_end": res.t_end,
+        "wall_time_s": res.wall_time_s,
+        "setup_time_s": setup_s,
+        "particle_steps_per_s": res.particle_steps / res.wall_time_s if res.wall_time_s > 0 else None,
+        "dx": res.dx,
+        "h": res.h,
+        "c0": res.c0,
+        "nu": res.nu,
+        "dt_mean": res.dt_mean,
+        **metrics,
+        "timings_s": res.timings,
+        "boundary": res.extra,
+        "started_at": started.isoformat(),
+        "versions": versions(),
+    }
+    summary = _clean(summary)
+    ds = gauges_dataset(spec, res.times, res.eta, eta_ref, res.pressure, started.isoformat(), summary["versions"])
+    write_netcdf_atomic(ds, out / "gauges.nc")
+    write_atomic_bytes(out / "case.yaml", to_yaml(spec).encode())
+    write_atomic_bytes(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+    return summary
