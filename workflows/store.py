@@ -1,0 +1,216 @@
+"""A content-addressed run store: a finished run is never recomputed.
+
+Layout under the root:
+
+    runs/<key>/        spec.json, case.yaml, gauges.nc, summary.json (summary written last)
+    tmp/               runs in progress (<key>-<token>/) and their progress files (<key>.progress.json)
+
+A run's key is the SHA-256 of the canonical JSON of its resolved case plus the
+engine version (`Store.key`). A run is computed into a private directory under
+tmp/ and renamed into runs/<key>/ in one step, so a crash leaves either nothing
+or a whole run; `has(key)` also requires summary.json, which the runner writes
+last.
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+from typing import Callable, Iterator
+
+import engine
+from engine.case import CaseSpec
+from workflows.netcdf import write_atomic_bytes
+
+RUN_FILES = ("spec.json", "case.yaml", "gauges.nc", "summary.json")
+KEY_LENGTH = 16
+
+
+def default_store_root() -> Path:
+    """`$WAVETANK_DATA/store` (default `var/store`): the store the CLI and the service share."""
+    return Path(os.environ.get("WAVETANK_DATA", "var")) / "store"
+
+
+def canonical_json(spec: CaseSpec) -> str:
+    """The resolved case as JSON with sorted keys and no whitespace (the hashed form)."""
+    return json.dumps(spec.model_dump(mode="json"), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def _write_error(exc: OSError, path: Path, what: str) -> OSError:
+    reason = exc.strerror or str(exc)
+    return OSError(exc.errno or errno.EIO, f"cannot write {what} to {path}: {reason}", str(path))
+
+
+class Store:
+    """Runs stored by key under `root/runs/<key>/`."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+        self.runs_root = self.root / "runs"
+        self.tmp_root = self.root / "tmp"
+
+    def __repr__(self) -> str:
+        return f"Store({str(self.root)!r})"
+
+    # ----------------------------------------------------------------- keys
+    @staticmethod
+    def key(spec: CaseSpec) -> str:
+        payload = json.dumps({"case": json.loads(canonical_json(spec)), "engine": engine.__version__},
+                             sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(payload.encode()).hexdigest()[:KEY_LENGTH]
+
+    # -------------------------------------------------------------- lookups
+    def run_dir(self, key: str) -> Path:
+        return self.runs_root / key
+
+    def gauges_path(self, key: str) -> Path:
+        return self.run_dir(key) / "gauges.nc"
+
+    def summary_path(self, key: str) -> Path:
+        return self.run_dir(key) / "summary.json"
+
+    def has(self, key: str) -> bool:
+        return self.summary_path(key).is_file()
+
+    def summary(self, key: str) -> dict | None:
+        try:
+            return json.loads(self.summary_path(key).read_text(encoding="utf-8"))
+        except (FileNotFoundError, json.JSONDecodeError):
+            return None
+
+    def spec(self, key: str) -> CaseSpec | None:
+        """The resolved case a stored run was computed from."""
+        try:
+            data = json.loads((self.run_dir(key) / "spec.json").read_text(encoding="utf-8"))
+        except (FileNotFoundError, json.JSONDecodeError):
+            return None
+        return CaseSpec.model_validate(data)
+
+    def keys(self) -> list[str]:
+        """Keys of every whole run on record."""
+        if not self.runs_root.is_dir():
+            return []
+        return sorted(p.name for p in self.runs_root.iterdir() if (p / "summary.json").is_file())
+
+    def records(self) -> Iterator[tuple[str, CaseSpec, dict]]:
+        """(key, spec, summary) of every whole run on record that still validates."""
+        for key in self.keys():
+            try:
+                spec = self.spec(key)
+            except ValueError:
+                continue
+            summary = self.summary(key)
+            if spec is not None and summary is not None:
+                yield key, spec, summary
+
+    # ------------------------------------------------------------- progress
+    def progress_path(self, key: str) -> Path:
+        return self.tmp_root / f"{key}.progress.json"
+
+    def progress(self, key: str) -> dict | None:
+        """The latest progress of a run being computed here ({t, duration, particles, steps, ...}) or None."""
+        try:
+            return json.loads(self.progress_path(key).read_text(encoding="utf-8"))
+        except (FileNotFoundError, json.JSONDecodeError):
+            return None
+
+    def _progress_writer(self, key: str, forward: Callable[[dict], None] | None) -> Callable[[dict], None]:
+        path = self.progress_path(key)
+
+        def update(info: dict) -> None:
+            try:
+                write_atomic_bytes(path, json.dumps({"key": key, **info}).encode())
+            except OSError:
+                pass  # progress is advisory; the run itself reports write failures
+            if forward is not None:
+                forward(info)
+
+        return update
+
+    # ------------------------------------------------------------------ run
+    def _make_dirs(self) -> None:
+        for d in (self.runs_root, self.tmp_root):
+            try:
+                d.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise _write_error(e, d, "the run store") from e
+
+    def run(self, spec: CaseSpec, progress: Callable[[dict], None] | None = None,
+            should_stop: Callable[[], bool] | None = None) -> tuple[str, dict]:
+        """(key, summary): the stored result, or compute it now and store it atomically.
+
+        A cancelled run (should_stop) is returned but not stored. A failure to
+        write raises OSError naming the path.
+        """
+        from workflows.runner import run_case
+
+        key = self.key(spec)
+        stored = self.summary(key) if self.has(key) else None
+        if stored is not None:
+            return key, stored
+        self._make_dirs()
+        work = self.tmp_root / f"{key}-{uuid.uuid4().hex[:8]}"
+        try:
+            try:
+                work.mkdir()
+                write_atomic_bytes(work / "spec.json", (canonical_json(spec) + "\n").encode())
+            except OSError as e:
+                raise _write_error(e, work, f"run {key}") from e
+            try:
+                summary = run_case(spec, work, progress=self._progress_writer(key, progress), should_stop=should_stop)
+            except OSError as e:
+                raise _write_error(e, work, f"run {key}") from e
+            if summary.get("status") == "cancelled":
+                return key, summary
+            return key, self._commit(key, work, summary)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+            self.progress_path(key).unlink(missing_ok=True)
+
+    def _commit(self, key: str, work: Path, summary: dict) -> dict:
+        """Rename a finished work directory into runs/<key>; another writer's whole run wins a race."""
+        final = self.run_dir(key)
+        for _ in range(3):
+            try:
+                os.rename(work, final)
+                return summary
+            except OSError as e:
+                if self.has(key):
+                    return self.summary(key) or summary
+                if e.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                    raise _write_error(e, final, f"run {key}") from e
+                shutil.rmtree(final, ignore_errors=True)  # a stray partial directory: not a run
+        raise OSError(errno.EEXIST, f"cannot move run {key} into {final}: the directory keeps reappearing", str(final))
+
+    # --------------------------------------------------------------- ingest
+    def read_files(self, key: str) -> dict[str, bytes]:
+        """The stored files of a run, by name (for shipping a run from a remote worker)."""
+        return {name: (self.run_dir(key) / name).read_bytes() for name in RUN_FILES
+                if (self.run_dir(key) / name).is_file()}
+
+    def ingest(self, key: str, files: dict[str, bytes]) -> bool:
+        """Store a run computed elsewhere (its files by name); False when it was already here."""
+        if self.has(key):
+            return False
+        if "summary.json" not in files:
+            raise ValueError(f"run {key}: cannot ingest without summary.json")
+        self._make_dirs()
+        work = self.tmp_root / f"{key}-{uuid.uuid4().hex[:8]}"
+        try:
+            try:
+                work.mkdir()
+                for name in sorted(files, key=lambda n: n == "summary.json"):  # summary last
+                    if name not in RUN_FILES:
+                        raise ValueError(f"run {key}: unexpected file {name!r}")
+                    write_atomic_bytes(work / name, files[name])
+            except OSError as e:
+                raise _write_error(e, work, f"run {key}") from e
+            self._commit(key, work, {})
+            return True
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
