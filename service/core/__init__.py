@@ -1,0 +1,1 @@
+"""Service core: the settings object."""
