@@ -90,3 +90,33 @@ def submit_run(client, spec: CaseSpec, store_root: str | os.PathLike, key: str |
         key = f"run-{Store.key(spec)}-{uuid.uuid4().hex[:8]}"
     return client.submit(run_case_task, spec.model_dump(mode="json"), str(store_root), return_files,
                          key=key, pure=False, retries=retries)
+
+
+class ProgressFeed:
+    """The latest progress event of each run (by store key), fed by the client's subscription to PROGRESS_TOPIC.
+
+    One feed per client (`progress_feed(client)`), shared by everything that client runs.
+    """
+
+    def __init__(self, client):
+        self.latest: dict[str, dict] = {}
+        client.subscribe_topic(PROGRESS_TOPIC, self._handle)
+
+    def _handle(self, event) -> None:
+        _, msg = event
+        if isinstance(msg, dict) and "key" in msg:
+            self.latest[msg["key"]] = msg
+
+    def get(self, key: str) -> dict | None:
+        return self.latest.get(key)
+
+    def forget(self, key: str) -> None:
+        self.latest.pop(key, None)
+
+
+def progress_feed(client) -> ProgressFeed:
+    feed = getattr(client, "_wavetank_progress_feed", None)
+    if feed is None:
+        feed = ProgressFeed(client)
+        client._wavetank_progress_feed = feed
+    return feed

@@ -1,0 +1,150 @@
+"""The planner: the coarsest dx0 that meets a target MAE, and what it will cost, before anything runs.
+
+`plan(spec, target_mae, store)` looks in the store for runs of the same case at
+other resolutions (every field equal except resolution.dx and duration). With
+at least three completed runs with an MAE it fits error = C dx^p and solves for
+dx; otherwise it takes the coarsest recorded dx that met the target. Costs:
+particles from engine.case.estimate_particles, steps = duration / dt with
+dt = cfl h / c0 (or the case's fixed dt), wall time = particle-steps / the
+measured particle-steps per second on record (default DEFAULT_RATE).
+The error is max(mae_a, mae_p), a fraction.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+
+from engine.case import CaseSpec, estimate_particles, resolve_case, sound_speed
+from validation.convergence import fit_power_law, number, worst_mae
+from validation.report import jsonable
+from workflows.store import Store
+
+DEFAULT_RATE = 1.5e6  # particle-steps per second when nothing is on record
+STANDARD_DX = (0.04, 0.02, 0.01)
+
+
+def _match_form(spec: CaseSpec) -> str:
+    data = spec.model_dump(mode="json")
+    data.pop("duration", None)
+    data.get("resolution", {}).pop("dx", None)
+    return json.dumps(data, sort_keys=True, separators=(",", ":"))
+
+
+def matching_records(spec: CaseSpec, store: Store) -> list[dict]:
+    """Stored runs of the same case at any dx and duration: {key, dx, duration, status, mae_a, mae_p, error, summary}."""
+    want = _match_form(spec)
+    out = []
+    for key, other, summary in store.records():
+        if _match_form(other) != want:
+            continue
+        out.append({"key": key, "dx": other.resolution.dx, "duration": other.duration,
+                    "status": summary.get("status"), "mae_a": number(summary.get("mae_a")),
+                    "mae_p": number(summary.get("mae_p")), "error": worst_mae(summary), "summary": summary})
+    return sorted(out, key=lambda r: -r["dx"])
+
+
+def step_estimate(spec: CaseSpec) -> tuple[float, int]:
+    """(dt, steps): the case's fixed dt, or cfl h / c0; steps to reach the duration."""
+    h = spec.resolution.h_over_dx * spec.resolution.dx
+    dt = spec.numerics.dt if spec.numerics.dt is not None else spec.numerics.cfl * h / sound_speed(spec)
+    return dt, int(math.ceil(spec.duration / dt))
+
+
+def cost_estimate(spec: CaseSpec, dx: float, rate: float) -> dict:
+    """Particles, steps, particle-steps and wall time (s) of the case at dx; valid False with the reason if refused."""
+    try:
+        at_dx = resolve_case(spec, {"resolution.dx": dx})
+    except ValueError as e:
+        return {"dx": dx, "valid": False, "reason": str(e)}
+    dt, steps = step_estimate(at_dx)
+    particles = estimate_particles(at_dx)
+    return {"dx": dx, "valid": True, "particles": particles, "dt": dt, "steps": steps,
+            "particle_steps": float(particles) * steps, "wall_time_s": float(particles) * steps / rate}
+
+
+def measured_rate(records: list[dict], store: Store) -> tuple[float, str]:
+    """Median measured particle-steps/s: of the matching runs, else of any run on record, else the default."""
+    rates = [number(r["summary"].get("particle_steps_per_s")) for r in records if r["status"] == "completed"]
+    rates = [v for v in rates if v > 0]
+    if rates:
+        return statistics.median(rates), f"median of {len(rates)} run(s) of this case on record"
+    rates = [number(s.get("particle_steps_per_s")) for _, _, s in store.records() if s.get("status") == "completed"]
+    rates = [v for v in rates if v > 0]
+    if rates:
+        return statistics.median(rates), f"median of {len(rates)} run(s) of other cases on record"
+    return DEFAULT_RATE, "default (nothing on record)"
+
+
+def nice_floor(dx: float) -> float:
+    """dx rounded down to two significant figures (a conservative, readable dx)."""
+    if not dx > 0:
+        return dx
+    scale = 10 ** (math.floor(math.log10(dx)) - 1)
+    return math.floor(dx / scale + 1e-9) * scale
+
+
+def _estimates_vs_record(spec: CaseSpec, records: list[dict], rate: float) -> list[dict]:
+    """How the cost estimates compare with each matching run on record (same duration as that run)."""
+    out = []
+    for r in records:
+        s = r["summary"]
+        try:
+            at = resolve_case(spec, {"resolution.dx": r["dx"], "duration": r["duration"]})
+        except ValueError:
+            continue
+        dt, steps = step_estimate(at)
+        particles = estimate_particles(at)
+        out.append({"dx": r["dx"], "key": r["key"], "particles_estimated": particles,
+                    "particles": number(s.get("particles")), "steps_estimated": steps, "steps": number(s.get("steps")),
+                    "wall_time_estimated_s": particles * steps / rate, "wall_time_s": number(s.get("wall_time_s"))})
+    return out
+
+
+def plan(spec: CaseSpec, target_mae: float, store: Store, candidates: tuple[float, ...] = STANDARD_DX) -> dict:
+    """The recommendation: {recommended_dx, basis, predicted_error, estimate, fit, records, estimates, rate, note}."""
+    if not (isinstance(target_mae, (int, float)) and target_mae > 0 and math.isfinite(target_mae)):
+        raise ValueError(f"target MAE must be a positive fraction (e.g. 0.02 for 2 %), got {target_mae!r}")
+    records = matching_records(spec, store)
+    rate, rate_basis = measured_rate(records, store)
+    usable = [r for r in records if r["status"] == "completed" and r["error"] > 0]
+    passes = [r for r in usable if r["error"] <= target_mae]
+    misses = [r for r in usable if r["error"] > target_mae]
+    fit = fit_power_law([r["dx"] for r in usable], [r["error"] for r in usable]) \
+        if len({r["dx"] for r in usable}) >= 3 else None
+    out = {"case": spec.name, "target_mae": target_mae, "recommended_dx": None, "basis": "none",
+           "predicted_error": None, "estimate": None, "fit": fit,
+           "records": [{k: r[k] for k in ("key", "dx", "duration", "status", "mae_a", "mae_p", "error")} for r in records],
+           "rate": {"particle_steps_per_s": rate, "basis": rate_basis}, "note": ""}
+    choice = []  # (dx, basis, predicted error)
+    if passes:
+        best = max(passes, key=lambda r: r["dx"])
+        choice.append((best["dx"], "record", best["error"]))
+    if fit is not None and fit["p"] > 0:
+        dx_fit = nice_floor((target_mae / fit["C"]) ** (1.0 / fit["p"]))
+        if not any(r["dx"] <= dx_fit for r in misses):  # a run at least as fine missed: do not trust the fit there
+            choice.append((dx_fit, "fit", fit["C"] * dx_fit ** fit["p"]))
+    elif fit is not None:
+        out["note"] = f"fitted order p = {fit['p']:.2f} <= 0: the error does not fall with dx on record; "
+    if choice:
+        dx, basis, err = max(choice, key=lambda c: c[0])
+        est = cost_estimate(spec, dx, rate)
+        out.update(recommended_dx=dx, basis=basis, predicted_error=err, estimate=est)
+        if not est["valid"]:
+            out["note"] += f"dx = {dx:g} m is refused by the case checks ({est['reason']}); "
+        out["note"] += ("coarsest dx on record that met the target" if basis == "record"
+                        else f"from error = {fit['C']:.3g} dx^{fit['p']:.2f} fitted to {fit['n']} runs")
+    elif usable:
+        finest = min(usable, key=lambda r: r["dx"])
+        out["basis"] = "record"
+        out["note"] += (f"no run on record meets the target: the finest, dx = {finest['dx']:g} m, gave "
+                        f"{100 * finest['error']:.3g} %; run finer resolutions (e.g. a study down to "
+                        f"{finest['dx'] / 2:g} m)")
+    else:
+        out["note"] = ("nothing on record for this case with an MAE: run a resolution study first "
+                       "(wavetank study); costs below for the standard dx list")
+    dxs = sorted(set(candidates) | ({out["recommended_dx"]} if out["recommended_dx"] else set()), reverse=True)
+    out["estimates"] = [cost_estimate(spec, dx, rate) for dx in dxs]
+    out["estimates_vs_record"] = _estimates_vs_record(spec, records, rate)
+    return jsonable(out)
