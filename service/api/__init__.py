@@ -1,0 +1,1 @@
+"""The HTTP API: routers per noun (routes/) and their shared dependencies (deps.py)."""

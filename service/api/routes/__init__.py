@@ -1,0 +1,1 @@
+"""One APIRouter per noun: health, cases, runs, studies, plan."""

@@ -1,0 +1,120 @@
+"""The FastAPI application: `create_app(settings)`.
+
+The lifespan opens the registry and the store, starts the job runner (which
+connects to Dask: an embedded LocalCluster, or WAVETANK_SCHEDULER) and, before
+anything else, re-queues what was queued or running when the service last
+stopped. The API answers while the cluster starts; /api/health says how many
+workers there are.
+"""
+
+from __future__ import annotations
+
+import logging
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+import engine
+from service.api.routes import cases, health, plan, runs, studies
+from service.core.config import Settings
+from service.jobs import JobRunner
+from service.registry import Registry
+from workflows.store import Store
+
+log = logging.getLogger("wavetank.service")
+
+STATIC_DIR = Path(__file__).parent / "static"
+
+# The dashboard loads nothing from elsewhere; study reports (no script) get their own, see routes/studies.py.
+CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; connect-src 'self'; "
+       "object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'")
+_DOCS_PATHS = ("/docs", "/redoc", "/openapi.json")
+
+
+def create_app(settings: Settings | None = None, *, client: Any = None, start_runner: bool = True) -> FastAPI:
+    """The service application.
+
+    client: an existing distributed.Client to use (not closed at shutdown), e.g. one
+    shared by tests; default: the runner connects with workflows.cluster.get_client.
+    start_runner: False gives an API that queues runs without executing them (for
+    input tests).
+    """
+    settings = settings if settings is not None else Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        registry = Registry(settings.registry_path)
+        store = Store(settings.store_root)
+        runner = JobRunner(settings, registry, store, client=client)
+        app.state.settings, app.state.registry, app.state.store, app.state.runner = settings, registry, store, runner
+        if start_runner:
+            runner.start()
+        log.info("wavetank service: data in %s, %s", settings.data_dir.resolve(),
+                 f"scheduler {settings.scheduler}" if settings.scheduler else "embedded Dask cluster")
+        try:
+            yield
+        finally:
+            runner.stop()
+
+    app = FastAPI(
+        title="wavetank", version=engine.__version__, lifespan=lifespan,
+        description="A 2-D delta-SPH numerical wave tank as a validation service: submit wave and beach cases, "
+                    "run resolution studies on Dask, download NetCDF gauges and MAE reports. "
+                    "Write endpoints need `Authorization: Bearer <token>` when the service has a token.",
+    )
+    # Settings are reachable before the lifespan runs (dependencies read app.state).
+    app.state.settings = settings
+
+    if settings.cors_origins:
+        from fastapi.middleware.cors import CORSMiddleware
+
+        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_credentials=False,
+                           allow_methods=["GET", "POST", "DELETE"], allow_headers=["Authorization", "Content-Type"])
+
+    @app.middleware("http")
+    async def security_headers(request: Request, call_next):
+        response = await call_next(request)
+        response.headers.setdefault("X-Content-Type-Options", "nosniff")
+        response.headers.setdefault("Referrer-Policy", "no-referrer")
+        if not request.url.path.startswith(_DOCS_PATHS):
+            response.headers.setdefault("Content-Security-Policy", CSP)
+            response.headers.setdefault("X-Frame-Options", "DENY")
+        return response
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(request: Request, exc: StarletteHTTPException):
+        return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=exc.headers)
+
+    @app.exception_handler(RequestValidationError)
+    async def request_validation_error(request: Request, exc: RequestValidationError):
+        detail = [{"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
+                  for e in exc.errors()]
+        return JSONResponse({"detail": detail}, status_code=422)
+
+    @app.exception_handler(Exception)
+    async def internal_error(request: Request, exc: Exception):
+        log.exception("unhandled error on %s %s", request.method, request.url.path)
+        return JSONResponse({"detail": "internal error; the service log has the traceback"}, status_code=500)
+
+    for module in (health, cases, runs, studies, plan):
+        app.include_router(module.router)
+
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+
+    @app.get("/", include_in_schema=False)
+    def dashboard() -> FileResponse:
+        return FileResponse(STATIC_DIR / "index.html", media_type="text/html")
+
+    @app.get("/api", include_in_schema=False)
+    def api_root() -> dict:
+        return {"service": "wavetank", "version": engine.__version__, "docs": "/docs",
+                "endpoints": ["/api/health", "/api/cases", "/api/runs", "/api/studies", "/api/plan"]}
+
+    return app
