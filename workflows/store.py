@@ -187,6 +187,23 @@ class Store:
                 shutil.rmtree(final, ignore_errors=True)  # a stray partial directory: not a run
         raise OSError(errno.EEXIST, f"cannot move run {key} into {final}: the directory keeps reappearing", str(final))
 
+    def sweep_tmp(self, max_age_s: float = 86400.0) -> int:
+        """Remove work directories and progress files left in tmp/ by crashed runs older than max_age_s."""
+        import time
+
+        if not self.tmp_root.is_dir():
+            return 0
+        now, n = time.time(), 0
+        for p in self.tmp_root.iterdir():
+            try:
+                if now - p.stat().st_mtime < max_age_s:
+                    continue
+                shutil.rmtree(p) if p.is_dir() else p.unlink()
+                n += 1
+            except OSError:
+                pass
+        return n
+
     # --------------------------------------------------------------- ingest
     def read_files(self, key: str) -> dict[str, bytes]:
         """The stored files of a run, by name (for shipping a run from a remote worker)."""

@@ -1,0 +1,169 @@
+"""The content-addressed run store: keys, atomic commits, no recomputation, clear write errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import engine
+import workflows.runner
+from engine.cases import builtin_case
+from workflows.specs import resolve
+from workflows.store import Store, canonical_json
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = {"resolution.dx": 0.05, "duration": 0.02}
+
+
+def tiny_spec(**overrides):
+    return resolve("still-water", {**TINY, **overrides})
+
+
+# ------------------------------------------------------------------ keys
+
+def test_key_is_stable_hex_and_ignores_dict_order():
+    a = tiny_spec()
+    data = builtin_case("still-water")
+    reordered = dict(reversed(list(data.items())))
+    b = resolve(reordered, TINY)
+    assert Store.key(a) == Store.key(b)
+    assert len(Store.key(a)) == 16 and int(Store.key(a), 16) >= 0
+    assert Store.key(a) == Store.key(resolve(json.loads(canonical_json(a))))
+
+
+def test_key_changes_with_the_case_and_the_engine_version(monkeypatch):
+    a = tiny_spec()
+    assert Store.key(a) != Store.key(tiny_spec(**{"resolution.dx": 0.04}))
+    assert Store.key(a) != Store.key(tiny_spec(**{"numerics.delta": 0.05}))
+    k = Store.key(a)
+    monkeypatch.setattr(engine, "__version__", engine.__version__ + "+other")
+    assert Store.key(a) != k
+
+
+# ------------------------------------------------------------- commits
+
+def _fake_runner(calls: list, fail_after_gauges: bool = False, status: str = "completed"):
+    def run_case(spec, out_dir, progress=None, should_stop=None):
+        calls.append(spec)
+        out = Path(out_dir)
+        (out / "gauges.nc").write_bytes(b"partial")
+        if progress is not None:
+            progress({"t": 0.01, "duration": spec.duration, "particles": 1, "steps": 1, "steps_per_s": 1.0})
+        if fail_after_gauges:
+            raise RuntimeError("simulated crash half-way")
+        (out / "case.yaml").write_text("name: x\n")
+        summary = {"status": status, "case": spec.name}
+        (out / "summary.json").write_text(json.dumps(summary))
+        return summary
+
+    return run_case
+
+
+def test_a_run_that_fails_half_way_leaves_no_run(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(workflows.runner, "run_case", _fake_runner(calls, fail_after_gauges=True))
+    store = Store(tmp_path)
+    spec = tiny_spec()
+    with pytest.raises(RuntimeError, match="half-way"):
+        store.run(spec)
+    key = store.key(spec)
+    assert not store.has(key) and store.summary(key) is None
+    assert not store.run_dir(key).exists()
+    assert list(store.tmp_root.iterdir()) == []  # work directory and progress file cleaned up
+    assert store.keys() == []
+
+
+def test_a_killed_process_leaves_no_summary(tmp_path):
+    """Kill -9 a real run mid-way: nothing under runs/ looks whole."""
+    store = Store(tmp_path)
+    spec = tiny_spec(duration=20.0)
+    key = store.key(spec)
+    code = ("import sys; from workflows.store import Store; from workflows.specs import resolve; "
+            f"Store(sys.argv[1]).run(resolve('still-water', {{'resolution.dx': 0.05, 'duration': 20.0}}))")
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 90
+        while store.progress(key) is None and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert store.progress(key) is not None, "the run never reported progress"
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    assert not store.has(key)
+    assert not store.run_dir(key).exists()
+    assert store.keys() == []
+    assert store.sweep_tmp(max_age_s=0) >= 1
+
+
+def test_second_run_of_the_same_spec_recomputes_nothing(tmp_path, monkeypatch):
+    real = workflows.runner.run_case
+    calls = []
+
+    def counting(spec, out_dir, progress=None, should_stop=None):
+        calls.append(spec)
+        return real(spec, out_dir, progress=progress, should_stop=should_stop)
+
+    monkeypatch.setattr(workflows.runner, "run_case", counting)
+    store = Store(tmp_path)
+    spec = tiny_spec()
+    key, first = store.run(spec)
+    assert store.has(key) and first["status"] == "completed"
+    assert sorted(p.name for p in store.run_dir(key).iterdir()) == ["case.yaml", "gauges.nc", "spec.json",
+                                                                     "summary.json"]
+    mtime = store.summary_path(key).stat().st_mtime_ns
+    key2, second = store.run(resolve("still-water", TINY))
+    assert key2 == key and second == first
+    assert len(calls) == 1
+    assert store.summary_path(key).stat().st_mtime_ns == mtime
+    assert store.spec(key) == spec
+    assert store.gauges_path(key).is_file()
+    assert list(store.tmp_root.iterdir()) == []
+
+
+def test_cancelled_run_is_not_stored(tmp_path, monkeypatch):
+    monkeypatch.setattr(workflows.runner, "run_case", _fake_runner([], status="cancelled"))
+    store = Store(tmp_path)
+    key, summary = store.run(tiny_spec())
+    assert summary["status"] == "cancelled"
+    assert not store.has(key)
+
+
+def test_unwritable_store_raises_oserror_naming_the_path(tmp_path):
+    blocker = tmp_path / "not-a-dir"
+    blocker.write_text("a file where the store should be")
+    store = Store(blocker / "store")
+    with pytest.raises(OSError) as info:
+        store.run(tiny_spec())
+    assert str(blocker) in str(info.value)
+
+
+def test_a_lost_race_keeps_the_whole_run(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setattr(workflows.runner, "run_case", _fake_runner(calls))
+    store = Store(tmp_path)
+    spec = tiny_spec()
+    key, _ = store.run(spec)
+    other = store.tmp_root / "other-work"
+    other.mkdir()
+    (other / "summary.json").write_text(json.dumps({"status": "completed", "case": "other"}))
+    assert store._commit(key, other, {"status": "completed", "case": "other"})["case"] == "still-water"
+    assert store.summary(key)["case"] == "still-water"
+
+
+def test_ingest_copies_a_run_from_another_store(tmp_path, monkeypatch):
+    monkeypatch.setattr(workflows.runner, "run_case", _fake_runner([]))
+    a, b = Store(tmp_path / "a"), Store(tmp_path / "b")
+    key, summary = a.run(tiny_spec())
+    assert b.ingest(key, a.read_files(key)) is True
+    assert b.has(key) and b.summary(key) == summary and b.spec(key) == tiny_spec()
+    assert b.ingest(key, a.read_files(key)) is False
+    with pytest.raises(ValueError):
+        Store(tmp_path / "c").ingest(key, {"gauges.nc": b"x"})
