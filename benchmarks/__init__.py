@@ -1,0 +1,1 @@
+"""Benchmarks of the engine (issue 8): `python -m benchmarks.throughput`."""

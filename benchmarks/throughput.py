@@ -1,0 +1,209 @@
+"""Throughput of the engine: particle-steps per second, pair evaluations per second, and the phases of a step.
+
+    python -m benchmarks.throughput [--particles N ...] [--threads T ...] [--steps S]
+                                    [--scene still_water|paper_stokes|both] [--dx DX] [--tiny]
+
+For each scene, size and thread count it prints particles, steps, wall seconds,
+particle-steps/s (a whole predictor-corrector step counted once), neighbour-pair
+evaluations/s and the split of a step into the phases that `Simulation.timings`
+keeps (neighbors, walls, density_gradient, forces, integration, open_boundary,
+diagnostics; "other" is the rest: the guard, the wall-crossing check, Python).
+
+- Still water: d = 0.5 m at dx = 0.01 m (or --dx), the tank length chosen so
+  that the scene holds about N particles (ghosts included).
+- paper_stokes: the built-in paper-stokes case with dx chosen for about N
+  particles (dx is clamped to what the case accepts, H/dx >= 4).
+
+Before timing, warm-up steps run so that compilation (or loading the Numba
+cache) is not counted; that time is reported apart as compile_s. The loop
+mirrors `Simulation.run`: gauges are sampled when due, at the case's rate.
+
+Pair evaluations count the neighbour-list entries the kernel passes visit per
+step: 2 evaluations x (density-gradient pass + force pass) over the fluid rows,
+plus 2 x 2 passes (MLS moments, interpolation) over the ghosts' mirror rows, so
+kernels of different support compare fairly.
+
+`--tiny` (CI): about 2,000 particles, a few steps, one thread count; it prints
+and asserts nothing about time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+
+import numba
+import numpy as np
+
+PHASES = ("neighbors", "walls", "density_gradient", "forces", "integration", "open_boundary", "diagnostics")
+D_STILL = 0.5
+
+
+# ------------------------------------------------------------------ scenes
+
+def _still_spec(length: float, dx: float):
+    from engine.cases import builtin_spec
+
+    xc = round(0.5 * length, 6)
+    return builtin_spec("still-water", {
+        "tank.length": length, "water_depth": D_STILL, "resolution.dx": dx, "duration": 100.0,
+        "gauges": [{"name": "centre", "x": xc}], "probes": [{"name": "bottom", "x": xc, "z": -0.48}],
+    })
+
+
+def _count(spec) -> int:
+    from engine.scene import build_scene
+
+    return int(build_scene(spec).x.size)
+
+
+def still_water_spec(n_target: int, dx: float):
+    """A still-water tank with about n_target particles: the count is affine in the tank length."""
+    l1, l2 = 20 * dx, 40 * dx
+    n1, n2 = _count(_still_spec(l1, dx)), _count(_still_spec(l2, dx))
+    per_m = (n2 - n1) / (l2 - l1)
+    length = max(l1, l1 + (n_target - n1) / per_m)
+    return _still_spec(round(length / dx) * dx, dx)
+
+
+def paper_stokes_spec(n_target: int):
+    from engine.cases import builtin_spec
+
+    spec = builtin_spec("paper-stokes")
+    dx_max = spec.wave.height / 4  # the case refuses H/dx < 4
+    n0 = _count(spec)
+    dx = spec.resolution.dx
+    for _ in range(2):  # n ~ 1/dx^2 (plus a boundary term): two fixed-point steps
+        dx = min(dx_max, dx * math.sqrt(n0 / n_target))
+        spec = builtin_spec("paper-stokes", {"resolution.dx": round(dx, 6)})
+        n0 = _count(spec)
+        if dx >= dx_max:
+            break
+    return spec
+
+
+# ------------------------------------------------------------- measuring
+
+def memory_per_particle(sim) -> float:
+    """Bytes of the particle arrays and neighbour tables per particle (capacity included)."""
+    P = sim.P
+    arrays = [getattr(P, a) for a in vars(P) if isinstance(getattr(P, a), np.ndarray)]
+    arrays += [sim.nlist.nbr, sim.nlist.nnb, sim.mlist.nbr, sim.mlist.nnb]
+    return sum(a.nbytes for a in arrays) / max(P.n, 1)
+
+
+def _advance(sim) -> None:
+    """One step of `Simulation.run`'s loop: sample when due, then step up to the next sample time."""
+    if sim.sampler.due(sim.t):
+        sim.sample()
+        sim.sampler.advance()
+    sim.step(sim.sampler.next_time - sim.t)
+
+
+def measure(spec, threads: int, steps: int, warmup: int) -> dict:
+    from engine.simulation import Simulation
+
+    numba.set_num_threads(threads)
+    t0 = time.perf_counter()
+    sim = Simulation(spec)
+    setup_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(warmup):
+        _advance(sim)
+    compile_s = time.perf_counter() - t0
+    for k in sim.timings:
+        sim.timings[k] = 0.0
+    n_sum = 0
+    pairs = 0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _advance(sim)
+        P = sim.P
+        n_sum += P.n
+        pairs += 4 * int(sim.nlist.nnb[P.ng:P.n].sum()) + 4 * int(sim.mlist.nnb[:sim.scene.ng].sum())
+    wall = time.perf_counter() - t0
+    P = sim.P
+    return {
+        "particles": P.n, "fluid": int((P.kind[P.ng:P.n] == 0).sum()), "ghosts": P.ng, "threads": threads,
+        "steps": steps, "wall_s": wall, "setup_s": setup_s, "compile_s": compile_s,
+        "particle_steps_per_s": n_sum / wall, "pair_evals_per_s": pairs / wall,
+        "neighbours_mean": float(sim.nlist.nnb[P.ng:P.n].mean()), "dt": sim.t / max(sim.steps, 1),
+        "bytes_per_particle": memory_per_particle(sim),
+        "phases_s": {k: sim.timings.get(k, 0.0) for k in PHASES},
+    }
+
+
+# ---------------------------------------------------------------- report
+
+def machine() -> str:
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__)))).stdout.strip()
+    except OSError:
+        commit = "?"
+    return (f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
+            f"numba {numba.__version__} ({numba.config.THREADING_LAYER} layer, max {numba.config.NUMBA_NUM_THREADS} "
+            f"threads), numpy {np.__version__}, python {platform.python_version()}, commit {commit or '?'}")
+
+
+def print_row(scene: str, r: dict) -> None:
+    step_ms = 1e3 * r["wall_s"] / r["steps"]
+    print(f"{scene:12s} particles {r['particles']:>9,d}  threads {r['threads']}  steps {r['steps']:>4d}  "
+          f"wall {r['wall_s']:8.3f} s  particle-steps/s {r['particle_steps_per_s']:12,.0f}  "
+          f"pair-evals/s {r['pair_evals_per_s']:14,.0f}  compile {r['compile_s']:6.2f} s")
+    ph = r["phases_s"]
+    other = max(r["wall_s"] - sum(ph.values()), 0.0)
+    parts = [f"{k} {1e3 * v / r['steps']:.2f}" for k, v in ph.items()] + [f"other {1e3 * other / r['steps']:.2f}"]
+    print(f"{'':12s}   step {step_ms:.2f} ms = " + ", ".join(parts) + " (ms/step)")
+    print(f"{'':12s}   fluid {r['fluid']:,d}, ghosts {r['ghosts']:,d}, {r['neighbours_mean']:.1f} neighbours/particle, "
+          f"dt {r['dt']:.3g} s, {r['bytes_per_particle']:.0f} bytes/particle, setup {r['setup_s']:.2f} s")
+    sys.stdout.flush()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.throughput", description=__doc__.splitlines()[0])
+    ap.add_argument("--particles", type=int, nargs="+", default=None, help="target particle counts (default 30000)")
+    ap.add_argument("--threads", type=int, nargs="+", default=None, help="Numba thread counts (default 1 2)")
+    ap.add_argument("--steps", type=int, default=None, help="timed steps per measurement (default 20)")
+    ap.add_argument("--warmup", type=int, default=2, help="untimed steps first (compilation, cache loading)")
+    ap.add_argument("--scene", choices=("still_water", "paper_stokes", "both"), default="both")
+    ap.add_argument("--dx", type=float, default=0.01, help="still-water particle spacing (m)")
+    ap.add_argument("--tiny", action="store_true", help="CI smoke run: ~2,000 particles, a few steps")
+    a = ap.parse_args(argv)
+    if a.tiny:
+        particles, threads, steps = a.particles or [2000], a.threads or [numba.config.NUMBA_NUM_THREADS], a.steps or 3
+    else:
+        particles, threads, steps = a.particles or [30000], a.threads or [1, 2], a.steps or 20
+    tmax = numba.config.NUMBA_NUM_THREADS
+    for t in threads:
+        if not 1 <= t <= tmax:
+            ap.error(f"--threads {t}: this process allows 1..{tmax} (NUMBA_NUM_THREADS)")
+    scenes = ("still_water", "paper_stokes") if a.scene == "both" else (a.scene,)
+    print(machine())
+    print(f"warm-up {a.warmup} step(s) untimed; phases from Simulation.timings; "
+          "pair-evals = 4 x fluid list entries + 4 x mirror list entries per step")
+    for scene in scenes:
+        for n in particles:
+            spec = still_water_spec(n, a.dx) if scene == "still_water" else paper_stokes_spec(n)
+            for t in threads:
+                try:
+                    r = measure(spec, t, steps, a.warmup)
+                except ImportError as e:
+                    if scene == "paper_stokes" and (e.name or "").startswith("engine.boundary"):
+                        print("paper_stokes: open boundary not available")
+                        break
+                    raise
+                print_row(scene, r)
+            else:
+                continue
+            break
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
