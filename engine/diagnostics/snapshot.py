@@ -1,0 +1,52 @@
+"""Particle snapshots: a compact, independent copy of the particle state at one instant.
+
+`take_snapshot(P, t)` copies x, z, u, w, p, rho and kind of the mobile
+particles [ng, n) (optionally the wall ghosts [0, ng) too, first) as float32
+(kind as int8): about 25 bytes a particle, enough for pictures, VTK files and
+band statistics, and safe to keep while the simulation goes on (nothing is
+shared with the live arrays). Writing files is workflows/ business.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FIELDS = ("x", "z", "u", "w", "p", "rho")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    t: float  # simulated time (s)
+    x: np.ndarray  # m
+    z: np.ndarray  # m, up from still water
+    u: np.ndarray  # m/s
+    w: np.ndarray  # m/s
+    p: np.ndarray  # Pa
+    rho: np.ndarray  # kg/m^3
+    kind: np.ndarray  # int8: 0 fluid, 1 wall ghost, 2 open (engine.kernels.forces)
+    n_ghosts: int  # ghosts included at the start of the arrays (0 when left out)
+
+    @property
+    def n(self) -> int:
+        return int(self.x.size)
+
+    @property
+    def speed(self) -> np.ndarray:
+        return np.hypot(self.u, self.w)
+
+    def select(self, mask: np.ndarray) -> "Snapshot":
+        """The particles where mask is True (ghost count recomputed)."""
+        mask = np.asarray(mask, dtype=bool)
+        ng = int(mask[: self.n_ghosts].sum())
+        return Snapshot(self.t, *(getattr(self, f)[mask] for f in FIELDS), self.kind[mask], ng)
+
+
+def take_snapshot(P, t: float, include_ghosts: bool = False, dtype=np.float32) -> Snapshot:
+    """Copy of the particle state of P (an engine.simulation.Particles or anything with the same arrays)."""
+    lo = 0 if include_ghosts else int(P.ng)
+    hi = int(P.n)
+    cols = [np.array(getattr(P, f)[lo:hi], dtype=dtype) for f in FIELDS]
+    kind = np.array(P.kind[lo:hi], dtype=np.int8)
+    return Snapshot(float(t), *cols, kind, int(P.ng) if include_ghosts else 0)

@@ -1,0 +1,326 @@
+"""Beach run-up analysis (issue 4): run-up detection, metrics, Hunt, snapshots, and short runs.
+
+Given / When / Then, smallest inputs that show each behaviour; the two
+simulations are coarse (a closed still-water slope tank today, and the open
+paper-beach once engine.boundary lands).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from engine.case import layout
+from engine.cases import builtin_spec
+from engine.diagnostics.runup import SlopeGeometry, highest_wet_point, wall_fraction
+from engine.diagnostics.snapshot import Snapshot, take_snapshot
+from engine.kernels.forces import FLUID, WALL
+from engine.kernels.smoothing import GAUSSIAN, kernel_w
+from validation import metrics
+from validation.beach import (BeachRecord, beach_metrics, hunt_reference, noise_band, pressure_noise,
+                              runup_statistics, still_water_companion)
+from workflows.snapshots import pressure_figure, read_vtk, write_vtk
+
+DX = 0.02
+H_SM = 1.2 * DX
+TAN = 1.0 / 6.0
+COS, SIN = 1.0 / math.sqrt(1 + TAN**2), TAN / math.sqrt(1 + TAN**2)
+GEOM = SlopeGeometry(toe_x=1.0, toe_z=-0.5, tan_beta=TAN, s_top=4.0)
+
+
+def _slope_water(z_water: float):
+    """Lattice particles above the slope (and the flat bottom) and below z_water: x, z arrays."""
+    xs = (np.arange(int(4.5 / DX)) + 0.5) * DX
+    zs = -0.5 + (np.arange(int(1.0 / DX)) + 0.5) * DX
+    X, Z = (a.ravel() for a in np.meshgrid(xs, zs, indexing="ij"))
+    nd = -(X - GEOM.toe_x) * SIN + (Z - GEOM.toe_z) * COS
+    keep = (Z < z_water) & (nd > 0.25 * DX)
+    return X[keep], Z[keep]
+
+
+def _on_slope(s, nd):
+    """(x, z) of along-slope s and normal distance nd."""
+    s, nd = np.asarray(s, float), np.asarray(nd, float)
+    return GEOM.toe_x + s * COS - nd * SIN, GEOM.toe_z + s * SIN + nd * COS
+
+
+def _wet(x, z):
+    n = x.size
+    m = np.full(n, 1000.0 * DX * DX)
+    rho = np.full(n, 1000.0)
+    kind = np.full(n, FLUID, dtype=np.int8)
+    return highest_wet_point(x, z, m, rho, kind, 0, n, GEOM, DX, H_SM, GAUSSIAN)
+
+
+def _naive_front(x, z, offset, level):
+    """NumPy twin of the kernel-sum scan: phi on the line nd = offset, top-down, first phi >= level."""
+    s = (x - GEOM.toe_x) * COS + (z - GEOM.toe_z) * SIN
+    nd = -(x - GEOM.toe_x) * SIN + (z - GEOM.toe_z) * COS
+    sq = np.arange(min(s.max() + 3 * H_SM, GEOM.s_top), 0.0, -0.25 * DX)
+    W = np.vectorize(lambda r2: kernel_w(r2, H_SM, GAUSSIAN))
+    for a, b in zip(sq[:-1], sq[1:]):
+        phi = float(np.sum(DX * DX * W((b - s) ** 2 + (offset - nd) ** 2)))
+        if phi >= level:
+            return GEOM.toe_z + b * SIN
+    return math.nan
+
+
+# ------------------------------------------------------------ run-up detection
+
+def test_wall_fraction_is_the_half_plane_gaussian_integral():
+    # Gaussian W integrates over a half-plane at distance d to Phi(sqrt(2) d / h) (cut at 3h)
+    for d in (0.5 * DX, DX, 2 * DX):
+        expected = 0.5 * (1 + math.erf(d / H_SM))
+        assert wall_fraction(d, H_SM, GAUSSIAN) == pytest.approx(expected, abs=3e-3)
+
+
+def test_still_water_on_a_slope_runs_up_to_the_waterline_within_a_particle():
+    x, z = _slope_water(0.0)
+    r = _wet(x, z)
+    assert -1.5 * DX < r.z_kernel <= 0.0
+    assert -1.5 * DX < r.z_particle <= 0.0
+    assert r.n_below == 0 and r.min_normal_distance > 0
+    assert abs(r.x_kernel - (GEOM.toe_x + (r.z_kernel - GEOM.toe_z) / TAN)) < 1e-9
+
+
+def test_raised_water_level_moves_the_run_up_with_it():
+    r0, r1 = _wet(*_slope_water(0.0)), _wet(*_slope_water(0.1))
+    assert r1.z_kernel - r0.z_kernel == pytest.approx(0.1, abs=0.5 * DX)
+
+
+def test_a_one_layer_swash_tongue_counts_and_a_lone_droplet_does_not():
+    x, z = _slope_water(0.0)
+    s_shore = 0.5 / SIN
+    s_tip = s_shore + 0.6  # tongue ends 0.6 m up the slope
+    st = np.arange(s_shore, s_tip, DX)
+    tx, tz = _on_slope(st, np.full(st.size, 0.5 * DX))
+    dx_, dz_ = _on_slope([s_tip + 0.5], [0.5 * DX])  # a droplet far up the slope
+    r = _wet(np.concatenate([x, tx, dx_]), np.concatenate([z, tz, dz_]))
+    z_tip = GEOM.toe_z + s_tip * SIN
+    assert r.z_kernel == pytest.approx(z_tip, abs=1.5 * DX * SIN + 1e-9)
+    assert r.z_particle == pytest.approx(z_tip - DX * SIN, abs=1.5 * DX * SIN)
+
+
+def test_kernel_front_matches_a_numpy_twin():
+    x, z = _slope_water(0.05)
+    level = 0.5 * wall_fraction(0.5 * DX, H_SM, GAUSSIAN)
+    r = _wet(x, z)
+    assert r.z_kernel == pytest.approx(_naive_front(x, z, 0.5 * DX, level), abs=0.25 * DX * SIN + 1e-9)
+
+
+def test_a_particle_behind_the_slope_is_counted():
+    x, z = _slope_water(0.0)
+    bx, bz = _on_slope([1.0], [-0.3 * DX])
+    r = _wet(np.concatenate([x, bx]), np.concatenate([z, bz]))
+    assert r.n_below == 1 and r.min_normal_distance == pytest.approx(-0.3 * DX)
+
+
+# --------------------------------------------------------------- metrics
+
+def test_runup_statistics_of_a_synthetic_series():
+    T = 2.0
+    t = np.arange(0, 20.0 + 1e-9, 0.02)
+    runup = 0.15 * np.cos(2 * math.pi * t / T) + 0.01 * (t > 10) * np.cos(2 * math.pi * t / T)
+    st = runup_statistics(t, runup, T, (10.0, 20.0))
+    assert st["n_periods"] == 5
+    assert st["mean"] == pytest.approx(0.16, abs=1e-6)
+    assert st["max"] == pytest.approx(0.16, abs=1e-6)
+    growing = np.minimum(t / 10.0, 1.0) * 0.2 * np.cos(2 * math.pi * t / T)
+    st2 = runup_statistics(t, growing, T, (4.0, 20.0))
+    assert st2["n_periods"] == 8 and st2["max"] == pytest.approx(0.2, abs=1e-6)
+    assert st2["maxima"][0] < st2["mean"] < 0.2  # the ramp-up periods pull the mean down
+
+
+def test_runup_statistics_short_window_is_one_period():
+    t = np.linspace(0, 1, 51)
+    st = runup_statistics(t, t, 2.0, (0.5, 1.0))
+    assert st["n_periods"] == 1 and st["max"] == pytest.approx(1.0)
+
+
+def test_hunt_reference_for_paper_beach_uses_deep_water_height():
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None})
+    ref = hunt_reference(spec)
+    assert ref["h0_m"] == pytest.approx(0.173, abs=0.002)  # references.md: K_s 0.924, H0 0.173 m
+    assert ref["l0_m"] == pytest.approx(6.245, abs=0.001)
+    assert ref["iribarren_h0"] == pytest.approx(1.0, abs=0.01)
+    assert ref["runup_hunt_m"] == pytest.approx(0.17, abs=0.005)
+    toe = metrics.hunt_runup(0.16, 2.0, spec.beach.slope)
+    assert ref["runup_hunt_toe_m"] == pytest.approx(toe["runup_m"])
+    assert ref["iribarren_toe"] > ref["iribarren_h0"]  # smaller height, larger xi
+
+
+def test_beach_metrics_from_a_synthetic_record():
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None, "duration": 40.0})
+    T, H = 2.0, 0.16
+    t = np.arange(0, 40.0 + 1e-9, 0.02)
+    hunt = hunt_reference(spec)["runup_hunt_m"]
+    rec = BeachRecord(band=noise_band(spec))
+    for tk in t:
+        z = 0.8 * hunt * math.cos(2 * math.pi * tk / T)
+        rec.runup_t.append(tk)
+        rec.runup_z.append(z)
+        rec.runup_x.append(6.0 + (0.7 + z) / spec.beach.slope)
+        rec.runup_particle_z.append(z - 0.01)
+        rec.runup_particle_x.append(6.0)
+        rec.min_normal_distance.append(0.01)
+        rec.n_below.append(0)
+    rec.noise.append({"t": 39.0, "n": 100, "std": 0.03, "std_hf": 0.01, "mean": 0.0, "std_linear": 0.02})
+    rec.noise.append({"t": 39.5, "n": 100, "std": 0.04, "std_hf": 0.01, "mean": 0.0, "std_linear": 0.02})
+    h1 = metrics.linear_shoaling_height(H, T, 0.7, 0.7 - 1.02 * spec.beach.slope)
+    eta = np.stack([0.5 * h1 * np.cos(2 * math.pi * t / T), 0.6 * H * np.cos(2 * math.pi * t / T)], axis=1)
+    m = beach_metrics(spec, rec, t, eta, floor=0.01)
+    assert m["runup_m"] == pytest.approx(0.8 * hunt, rel=1e-6)
+    assert m["runup_ratio"] == pytest.approx(0.8, rel=1e-6)
+    assert m["runup_max_m"] == pytest.approx(0.8 * hunt, rel=1e-6)
+    assert m["shoaling_G1_m"] == pytest.approx(h1)
+    assert m["wave_height_G1_m"] == pytest.approx(h1, rel=1e-3)
+    assert m["wave_height_G1_ratio"] == pytest.approx(1.0, rel=1e-3)
+    assert m["wave_height_G2_m"] == pytest.approx(1.2 * H, rel=1e-3)
+    assert m["boundary_pressure_noise"] == pytest.approx(math.sqrt((0.03**2 + 0.04**2) / 2))
+    assert m["boundary_pressure_noise_over_floor"] == pytest.approx(m["boundary_pressure_noise"] / 0.01)
+    assert m["slope_particles_behind"] == 0
+
+
+def test_noise_band_is_a_wavelength_centred_on_r1_edge():
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None})
+    lay = layout(spec)
+    lo, hi = noise_band(spec)
+    assert hi - lo == pytest.approx(lay.wavelength)
+    assert 0.5 * (lo + hi) == pytest.approx(lay.fluid_x0)
+    still = still_water_companion(spec)
+    assert still.scene == "still_water" and layout(still).toe_x == pytest.approx(lay.toe_x)
+    slo, shi = noise_band(still)
+    assert shi - slo == pytest.approx(lay.wavelength) and 0 < slo and shi < lay.toe_x
+
+
+def test_pressure_noise_is_zero_for_hydrostatic_and_sees_added_noise():
+    dx, d, H = 0.02, 0.5, 0.1
+    xs = (np.arange(100) + 0.5) * dx
+    zs = -d + (np.arange(25) + 0.5) * dx
+    X, Z = (a.ravel().astype(np.float32) for a in np.meshgrid(xs, zs, indexing="ij"))
+    p = (1000 * 9.81 * -Z).astype(np.float32)
+    zeros = np.zeros_like(X)
+    snap = Snapshot(0.0, X, Z, zeros, zeros, p, np.full_like(X, 1000), np.zeros(X.size, np.int8), 0)
+    quiet = pressure_noise(snap, (0.0, 2.0), dx, H)
+    assert quiet["std"] < 1e-4 and quiet["std_hf"] < 1e-4
+    rng = np.random.default_rng(1)
+    noisy = Snapshot(0.0, X, Z, zeros, zeros, p + rng.normal(0, 0.05 * 1000 * 9.81 * H, X.size).astype(np.float32),
+                     snap.rho, snap.kind, 0)
+    r = pressure_noise(noisy, (0.0, 2.0), dx, H)
+    assert r["std"] == pytest.approx(0.05, rel=0.1)
+    assert r["std_hf"] == pytest.approx(0.05 * math.sqrt(8 / 9), rel=0.1)
+
+
+# ------------------------------------------------------------- snapshots
+
+class _P:
+    def __init__(self, n=7, ng=3):
+        rng = np.random.default_rng(0)
+        self.n, self.ng = n, ng
+        for f in ("x", "z", "u", "w", "p", "rho"):
+            setattr(self, f, rng.random(n + 5))
+        self.kind = np.array([WALL] * ng + [FLUID] * (n - ng) + [-1] * 5, dtype=np.int8)
+
+
+def test_snapshot_copies_mobile_particles_and_optionally_ghosts():
+    P = _P()
+    s = take_snapshot(P, 1.5)
+    assert s.n == 4 and s.n_ghosts == 0 and s.t == 1.5 and (s.kind == FLUID).all()
+    assert np.allclose(s.p, P.p[3:7])
+    P.p[3] = 99.0
+    assert s.p[0] != 99.0  # a copy, not a view
+    g = take_snapshot(P, 1.5, include_ghosts=True)
+    assert g.n == 7 and g.n_ghosts == 3 and (g.kind[:3] == WALL).all()
+
+
+@pytest.mark.parametrize("binary", [True, False])
+def test_vtk_file_parses_with_header_and_point_count(tmp_path, binary):
+    s = take_snapshot(_P(), 0.25, include_ghosts=True)
+    path = write_vtk(s, tmp_path / "p.vtk", binary=binary)
+    head = path.read_bytes()[:200].split(b"\n")
+    assert head[0] == b"# vtk DataFile Version 3.0" and head[3] == b"DATASET POLYDATA"
+    v = read_vtk(path)
+    assert v["points"].shape == (7, 3) and v["vertices"].shape == (7, 2)
+    assert set(v["arrays"]) == {"pressure", "density", "speed", "kind", "velocity"}
+    assert np.allclose(v["points"][:, 0], s.x, atol=1e-6) and np.allclose(v["points"][:, 2], s.z, atol=1e-6)
+    assert np.allclose(v["arrays"]["pressure"], s.p, rtol=1e-6)
+    assert np.allclose(v["arrays"]["speed"], np.hypot(s.u, s.w), rtol=1e-6)
+    assert list(v["arrays"]["kind"]) == [1, 1, 1, 0, 0, 0, 0]
+
+
+def test_pressure_png_is_written(tmp_path):
+    snaps = [take_snapshot(_P(40, 10), t, include_ghosts=True) for t in (1.0, 2.0, 3.0)]
+    path = pressure_figure(snaps, tmp_path / "fig" / "pressure.png")
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000
+
+
+# ---------------------------------------------------------------- runs
+
+def _count_behind(sim):
+    from engine.scene.walls import count_behind_walls
+
+    P, sc = sim.P, sim.scene
+    return count_behind_walls(P.ng, P.n, P.x, P.z, P.kind, FLUID, sc.walls, sc.wall_normals, 0.0)
+
+
+def test_closed_slope_tank_with_observers(tmp_path):
+    from engine.simulation import Simulation
+    from workflows.beach_observers import attach_beach_observers, write_beach_outputs
+
+    spec = builtin_spec("still-water", {"beach": {"slope": 1 / 6, "toe_distance": 0.5}, "duration": 0.5,
+                                        "resolution": {"dx": 0.025}, "gauges": [{"name": "flat", "x": 0.25}],
+                                        "probes": []})
+    sim = Simulation(spec)
+    rec = attach_beach_observers(sim, spec, snapshots=True, out_dir=tmp_path / "snapshots")
+    t0 = time.perf_counter()
+    res = sim.run()
+    wall = time.perf_counter() - t0
+    assert res.status == "completed", res.reason
+    a = rec.arrays()
+    assert a["runup_t"].size == 26 and a["runup_t"][-1] == pytest.approx(0.5)
+    d = spec.water_depth
+    assert np.isfinite(a["runup_z"]).all() and np.abs(a["runup_z"]).max() < 0.2 * d
+    assert np.abs(a["runup_particle_z"]).max() < 0.2 * d
+    assert a["n_below"].max() == 0 and _count_behind(sim) == 0
+    m = beach_metrics(spec, sim, res.times, res.eta)
+    assert abs(m["runup_m"]) < 0.2 * d and m["slope_particles_behind"] == 0
+    assert m["boundary_pressure_noise"] is not None and m["boundary_pressure_noise"] < 0.2
+    files = write_beach_outputs(rec, spec, tmp_path)
+    assert (tmp_path / "runup.csv").is_file() and (tmp_path / "snapshots" / "pressure.png").stat().st_size > 0
+    vtks = [f for f in files if f.endswith(".vtk")]
+    assert len(vtks) == 14  # every 0.05 s from 0 (11) and the three picture instants
+    assert read_vtk(vtks[-1])["points"].shape[0] == sim.P.n
+    print(f"closed slope tank: {res.steps} steps, {sim.P.n} particles, {wall:.1f} s")
+
+
+def _has_open_boundary() -> bool:
+    try:
+        from engine.boundary import make_boundary  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(not _has_open_boundary(),
+                    reason="engine.boundary (the open inflow a beach scene needs) is not importable yet")
+def test_coarse_paper_beach_runs_up_and_stays_above_the_slope(tmp_path):
+    from engine.simulation import Simulation
+    from workflows.beach_observers import attach_beach_observers
+
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None, "duration": 4.5,
+                                        "wave.ramp_periods": 0.5, "tank.relaxation_length": 2.5,
+                                        "gauges": [], "probes": []})
+    sim = Simulation(spec)
+    rec = attach_beach_observers(sim, spec)
+    res = sim.run()
+    assert res.status == "completed", res.reason
+    a = rec.arrays()
+    assert np.isfinite(a["runup_z"]).all()
+    hunt = hunt_reference(spec)["runup_hunt_m"]
+    assert a["runup_z"].max() > 0.0  # the first waves reach above the still-water line
+    assert a["runup_z"].max() < 3 * hunt and a["runup_z"].max() < layout(spec).beach_top_z
+    assert a["n_below"].max() == 0 and _count_behind(sim) == 0
