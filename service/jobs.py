@@ -186,6 +186,7 @@ class _Inflight:
     future: Any
     store_key: str
     duration: float
+    submitted_at: float = 0.0
     last_t: float = -1.0
     started: bool = False
     cancelling: bool = False
@@ -222,6 +223,10 @@ class JobRunner:
         if self.requeued_at_start:
             log.info("re-queued %d run(s) interrupted by the last stop", len(self.requeued_at_start))
         self.settings.studies_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            self.store.sweep_tmp()  # work directories of runs that crashed long ago
+        except OSError:
+            pass
         self._stop.clear()
         self.dask_state = "connecting"
         self._thread = threading.Thread(target=self._main, name="wavetank-jobs", daemon=True)
@@ -303,10 +308,18 @@ class JobRunner:
         except (TypeError, ValueError):
             pass
 
-    def _progress_of(self, store_key: str) -> dict | None:
+    def _progress_of(self, job: _Inflight) -> dict | None:
+        """The latest progress of a task: its Dask event, else the store's progress file if written since."""
         with self._events_lock:
-            ev = self._events.get(store_key)
-        return ev if ev is not None else self.store.progress(store_key)
+            ev = self._events.get(job.store_key)
+        if ev is not None:
+            return ev
+        try:  # a file left by a run interrupted before a restart is not this task's progress
+            if self.store.progress_path(job.store_key).stat().st_mtime < job.submitted_at - 1.0:
+                return None
+        except OSError:
+            return None
+        return self.store.progress(job.store_key)
 
     def _count_workers(self) -> int:
         try:
@@ -344,7 +357,9 @@ class JobRunner:
         future = self._client.submit(execute_run, run.spec, str(self.store.root),
                                      key=f"wavetank-run-{run.id}-{run.submissions}", pure=False, retries=0)
         self.registry.note_submitted(run.id)
-        self._inflight[run.id] = _Inflight(future, run.store_key, run.duration)
+        self._inflight[run.id] = _Inflight(future, run.store_key, run.duration, submitted_at=time.time())
+        with self._events_lock:
+            self._events.pop(run.store_key, None)
 
     def _finish_with(self, run_id: str, summary: dict) -> None:
         status = summary.get("status")
@@ -365,6 +380,9 @@ class JobRunner:
             self.registry.finish(run.id, "cancelled", reason="cancelled by request")
             return
         status = fut.status
+        if status in ("finished", "error", "cancelled", "lost"):
+            with self._events_lock:
+                self._events.pop(job.store_key, None)
         if status == "finished":
             self._inflight.pop(run.id, None)
             try:
@@ -386,7 +404,7 @@ class JobRunner:
                 exc = RuntimeError(f"the Dask task was {status} by the scheduler")
             self._failed(run, exc)
             return
-        info = self._progress_of(job.store_key)
+        info = self._progress_of(job)
         if info is not None:
             t = float(info.get("t", 0.0))
             if t != job.last_t:
