@@ -36,6 +36,11 @@ FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 # Hard resource ceilings: a case beyond these is refused before anything runs.
 MAX_DURATION_S = 3600.0
 MAX_PARTICLES = 5_000_000
+# A wave needs a few particles over its height: below 2 it is refused, below 4 the
+# case runs with a warning (the coarsest level of a resolution study, dx0 = 0.04 m
+# for H = 0.1 m, sits there on purpose).
+MIN_HEIGHT_OVER_DX = 2.0
+GOOD_HEIGHT_OVER_DX = 4.0
 
 
 class _Strict(BaseModel):
@@ -151,8 +156,11 @@ class CaseSpec(_Strict):
             raise ValueError(f"resolution.dx: {dx} m gives water_depth/dx = {d / dx:.1f}; need >= 10 (use dx <= {d / 10:g})")
         if self.scene != "still_water":
             H = self.wave.height
-            if H / dx < 4:
-                raise ValueError(f"resolution.dx: {dx} m gives wave.height/dx = {H / dx:.1f}; need >= 4 (use dx <= {H / 4:g})")
+            if H / dx < MIN_HEIGHT_OVER_DX:
+                raise ValueError(
+                    f"resolution.dx: {dx} m gives wave.height/dx = {H / dx:.1f}; need >= {MIN_HEIGHT_OVER_DX:g} "
+                    f"(>= {GOOD_HEIGHT_OVER_DX:g} for accuracy; use dx <= {H / GOOD_HEIGHT_OVER_DX:g})"
+                )
             try:
                 check_wave(H, self.wave.period, d, self.wave.theory, self.allow_outside_validity)
             except ValueError as e:
@@ -188,6 +196,18 @@ class CaseSpec(_Strict):
         if n_est > MAX_PARTICLES:
             raise ValueError(f"resolution.dx: about {n_est:,} particles exceeds the limit {MAX_PARTICLES:,}; use a coarser dx")
         return self
+
+
+def case_warnings(spec: CaseSpec) -> list[str]:
+    """Accepted but doubtful settings, recorded in summary.json."""
+    out = []
+    if spec.scene != "still_water":
+        ratio = spec.wave.height / spec.resolution.dx
+        if ratio < GOOD_HEIGHT_OVER_DX:
+            out.append(f"wave.height/dx = {ratio:.1f} < {GOOD_HEIGHT_OVER_DX:g}: coarse, expect a large amplitude error")
+        out += check_wave(spec.wave.height, spec.wave.period, spec.water_depth, spec.wave.theory,
+                          spec.allow_outside_validity)
+    return out
 
 
 def expected_max_speed(spec: CaseSpec) -> float:
@@ -238,6 +258,12 @@ def layout(spec: CaseSpec) -> Layout:
     open_w = 4 * dx
     if spec.scene == "still_water":
         L = float(spec.tank.length)
+        if spec.beach is not None:
+            # a closed tank whose right end is a plane slope from x = toe_distance to above still water
+            toe = spec.beach.toe_distance
+            top_z = 0.3 * d
+            L = toe + (d + top_z) / spec.beach.slope
+            return Layout(L, None, 0.0, False, False, True, False, 0.0, L, 0.0, L, toe, spec.beach.slope, d, top_z)
         return Layout(L, None, 0.0, False, False, True, True, 0.0, L, 0.0, L, None, None, d, None)
     wl = 2 * math.pi / wavenumber(spec.wave.period, d)
     has_relax = spec.boundary in ("open_relaxation", "relaxation_only")

@@ -55,9 +55,10 @@ def bin_particles(x, z, n, x_lo, z_lo, inv_cell, ncx, ncz, cell_id, cell_start, 
 
 
 @njit(parallel=True, cache=True)
-def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, cell_start, sorted_idx,
+def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_start, sorted_idx,
                x_lo, z_lo, inv_cell, ncx, ncz, rc2, exclude_self, nbr, nnb):
-    """For each query point q in [q_first, q_last): the particles j within rc, kind[j] != skip_kind.
+    """For each query point q in [q_first, q_last): the particles j within rc with
+    kind[j] != skip_kind and (keep_kind < 0 or kind[j] == keep_kind).
 
     Writes only row q. nnb[q] may exceed nbr.shape[1]: the caller then grows nbr and rebuilds.
     """
@@ -73,7 +74,9 @@ def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, cell_start, sorte
                 c = ix * ncz + iz
                 for k in range(cell_start[c], cell_start[c + 1]):
                     j = sorted_idx[k]
-                    if kind[j] == skip_kind or (exclude_self and j == q):
+                    if kind[j] == skip_kind or (keep_kind >= 0 and kind[j] != keep_kind):
+                        continue
+                    if exclude_self and j == q:
                         continue
                     dx = xq - x[j]
                     dz = zq - z[j]
@@ -91,12 +94,13 @@ class NeighborList:
         self.nbr = np.zeros((capacity, width), dtype=np.int32)
         self.nnb = np.zeros(capacity, dtype=np.int32)
 
-    def build(self, qx, qz, q_first, q_last, x, z, kind, skip_kind, grid: CellGrid, sorted_idx, rc, exclude_self):
+    def build(self, qx, qz, q_first, q_last, x, z, kind, skip_kind, grid: CellGrid, sorted_idx, rc, exclude_self,
+              keep_kind: int = -1):
         if self.nbr.shape[0] < qx.shape[0]:
             self.nbr = np.zeros((qx.shape[0], self.nbr.shape[1]), dtype=np.int32)
             self.nnb = np.zeros(qx.shape[0], dtype=np.int32)
         while True:
-            build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, grid.cell_start, sorted_idx,
+            build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, grid.cell_start, sorted_idx,
                        grid.x_lo, grid.z_lo, 1.0 / grid.cell, grid.ncx, grid.ncz, rc * rc, exclude_self,
                        self.nbr, self.nnb)
             most = int(self.nnb[q_first:q_last].max()) if q_last > q_first else 0

@@ -241,7 +241,11 @@ class Simulation:
         if bad:
             raise Diverged("nan", self.t, f"{bad} fluid particle(s) with non-finite fields")
         if rmin < 0.8 * self.rho0 or rmax > 1.2 * self.rho0:
-            raise Diverged("density_out_of_band", self.t, f"rho/rho0 in [{rmin / self.rho0:.3f}, {rmax / self.rho0:.3f}]")
+            s = slice(P.ng, P.n)
+            dev = np.where(P.kind[s] == FLUID, np.abs(P.rho[s] - self.rho0), 0.0)
+            i = P.ng + int(np.argmax(dev))
+            raise Diverged("density_out_of_band", self.t,
+                           f"rho/rho0 in [{rmin / self.rho0:.3f}, {rmax / self.rho0:.3f}], worst at x = {P.x[i]:.3f} m, z = {P.z[i]:.3f} m")
         if P.n - P.ng > 2 * (self.n_initial - P.ng):
             raise Diverged("particle_count_runaway", self.t, f"{P.n - P.ng} mobile particles, started with {self.n_initial - P.ng}")
         self._umax, self._amax = umax, amax

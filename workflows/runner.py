@@ -13,7 +13,7 @@ from typing import Callable
 import numpy as np
 
 import engine
-from engine.case import CaseSpec, resolve_case
+from engine.case import CaseSpec, case_warnings, resolve_case
 from engine.simulation import Simulation
 from validation.analysis import analyse, reference_series, reflection_gauges
 from workflows.netcdf import gauges_dataset, write_atomic_bytes, write_netcdf_atomic
@@ -86,6 +86,7 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         "nu": res.nu,
         "dt_mean": res.dt_mean,
         **metrics,
+        "warnings": case_warnings(spec),
         "timings_s": res.timings,
         "boundary": res.extra,
         "started_at": started.isoformat(),

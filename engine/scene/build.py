@@ -53,7 +53,8 @@ def _wall_polyline(spec: CaseSpec, lay: Layout, rc: float, z_top: float) -> np.n
         return np.array([[0.0, z_top], [0.0, -d], [lay.length, -d], [lay.length, z_top]])
     x_far_left = lay.x_min - 4 * rc
     if lay.toe_x is not None:
-        return np.array([[x_far_left, -d], [lay.toe_x, -d], [lay.length, lay.beach_top_z]])
+        start = [[0.0, z_top], [0.0, -d]] if lay.wall_left else [[x_far_left, -d]]
+        return np.array(start + [[lay.toe_x, -d], [lay.length, lay.beach_top_z]])
     return np.array([[x_far_left, -d], [lay.x_max + 4 * rc, -d]])
 
 
@@ -71,16 +72,20 @@ def build_scene(spec: CaseSpec) -> Scene:
     z_top = max(z_crest + rc, 0.1 * d)
     poly = _wall_polyline(spec, lay, rc, z_top)
 
-    # one lattice for fluid and ghosts: x_i = (i + 1/2) dx, z_k = -d + (k + 1/2) dx
-    nlay = int(math.ceil(rc / dx)) + 1
-    x_from = lay.x_min - (nlay * dx if lay.wall_left else 0.0)
-    x_to = lay.x_max + (nlay * dx if lay.wall_right else 0.0)
-    i0 = int(math.floor(x_from / dx + 1e-9))
-    i1 = int(math.ceil(x_to / dx - 1e-9))
-    xs = (np.arange(i0, i1) + 0.5) * dx
+    # One lattice for fluid and ghosts: x_i = (i + 1/2) sx, z_k = -d + (k + 1/2) sz. The spacings
+    # are dx0 adjusted so that a whole number of layers fills the depth (and the length of a
+    # tank closed at both ends): otherwise the still water level would sit below z = 0.
+    sz = d / max(round(d / dx), 1)
+    sx = lay.length / max(round(lay.length / dx), 1) if (lay.wall_left and lay.wall_right) else dx
+    nlay = int(math.ceil(rc / min(sx, sz))) + 1
+    x_from = lay.x_min - (nlay * sx if lay.wall_left else 0.0)
+    x_to = lay.x_max + (nlay * sx if lay.wall_right else 0.0)
+    i0 = int(math.floor(x_from / sx + 1e-9))
+    i1 = int(math.ceil(x_to / sx - 1e-9))
+    xs = (np.arange(i0, i1) + 0.5) * sx
     ztop_lattice = (lay.beach_top_z if lay.beach_top_z is not None else z_top)
-    k1 = int(math.ceil((d + ztop_lattice) / dx))
-    zs = -d + (np.arange(-nlay, k1) + 0.5) * dx
+    k1 = int(math.ceil((d + ztop_lattice) / sz))
+    zs = -d + (np.arange(-nlay, k1) + 0.5) * sz
     X, Z = np.meshgrid(xs, zs, indexing="ij")
     X, Z = X.ravel(), Z.ravel()
     sd, near = nearest_on_polyline(X, Z, poly)
@@ -88,8 +93,7 @@ def build_scene(spec: CaseSpec) -> Scene:
     inside_x = (X > lay.x_min) & (X < lay.x_max)
     fluid = (sd > 0) & (Z < 0.0) & inside_x
     ghost = (sd <= 0) & (sd >= -rc) & (Z <= z_top)
-    if not (lay.wall_left and lay.wall_right):
-        ghost &= (X > lay.x_min - (0 if not lay.wall_left else rc)) & (X < lay.x_max + (rc if lay.wall_right else 0))
+    ghost &= (X > lay.x_min - (rc if lay.wall_left else 0.0)) & (X < lay.x_max + (rc if lay.wall_right else 0.0))
 
     gx, gz = X[ghost], Z[ghost]
     gnear = near[ghost]
@@ -114,8 +118,8 @@ def build_scene(spec: CaseSpec) -> Scene:
     p = np.where(z < 0, RHO0 * G * (-z), 0.0)
     p[:ng] = 0.0
     rho = RHO0 + p / c0**2
-    m = rho * dx * dx
-    m[:ng] = RHO0 * dx * dx
+    m = rho * sx * sz
+    m[:ng] = RHO0 * sx * sz
 
     margin = 2 * rc
     bounds = (

@@ -1,0 +1,44 @@
+"""Relaxation zones: blend the horizontal velocity of fluid particles towards a target.
+
+u = a_r u_sph + (1 - a_r) u_target,  a_r(chi) = 1 - (exp(chi^beta) - 1)/(e - 1),
+chi = |x - x_r| / L_r with x_r the zone's fluid-side edge (a_r = 1 there, 0 at the open zone).
+"""
+
+import math
+
+from numba import njit, prange
+
+from engine.kernels.forces import FLUID
+from engine.waves.stokes import velocity
+
+_E1 = math.e - 1.0
+
+
+@njit(cache=True)
+def blend_factor(chi, beta):
+    if chi <= 0.0:
+        return 1.0
+    if chi >= 1.0:
+        return 0.0
+    return 1.0 - (math.exp(chi**beta) - 1.0) / _E1
+
+
+@njit(parallel=True, cache=True)
+def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_target,
+               height, period, depth, k, order, t_ramp, beta):
+    """Blend u of fluid particles with 0 <= chi <= 1, chi = direction * (x_edge - x) / length.
+
+    direction = +1 for R1 (the zone lies at x < x_edge), -1 for R2 (x > x_edge).
+    wave_target: 1 blends towards the incident wave, 0 towards still water.
+    """
+    for i in prange(first, n):
+        if kind[i] != FLUID:
+            continue
+        chi = direction * (x_edge - x[i]) / length
+        if chi <= 0.0 or chi > 1.0:
+            continue
+        a = blend_factor(chi, beta)
+        ut = 0.0
+        if wave_target:
+            ut, _ = velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
+        u[i] = a * u[i] + (1.0 - a) * ut

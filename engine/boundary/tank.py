@@ -1,0 +1,178 @@
+"""The boundary of a wave scene along x (method.md section 4):
+
+    [inflow open zone | R1 | fluid zone | R2 | outflow open zone]
+
+`open_relaxation` has all five, `open_only` the open zones without relaxation,
+`relaxation_only` walls at x = 0 and x = length behind R1 and R2 (R2 relaxes to
+still water there: a wall cannot pass a progressive wave). A beach has only the
+inflow side. After every step: relaxation blending, species changes by
+position, particle creation and deletion, open-particle fields, top layers.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from engine.boundary.open_zone import node_fields, set_open_particles
+from engine.boundary.relaxation import relax_zone
+from engine.kernels.forces import FLUID, OPEN
+from engine.neighbors import NeighborList
+from engine.waves.stokes import eta as eta_theory
+from engine.waves.stokes import theory_order, wavenumber
+
+BETA = 3.5
+PRESSURE_MODES = {"orlanski": 0, "extrapolate": 1}
+
+
+class WaveBoundary:
+    def __init__(self, sim, pressure: str = "extrapolate"):
+        self.sim = sim
+        spec = sim.spec
+        lay = sim.scene.layout
+        self.lay = lay
+        w = spec.wave
+        self.d = spec.water_depth
+        self.k = wavenumber(w.period, self.d)
+        self.wave = (w.height, w.period, self.d, self.k, theory_order(w.theory), w.ramp_periods * w.period)
+        self.dx = sim.scene.dx
+        self.width = 4 * self.dx
+        self.c_w = math.sqrt(sim.gravity * self.d)
+        self.pressure_mode = PRESSURE_MODES[pressure]
+        self.relax = lay.relaxation_length > 0
+        self.inflow = lay.inflow_open
+        self.outflow = lay.outflow_open
+        # R2 exists for wave tanks; its target is the incident wave when the outflow is open
+        self.has_r2 = self.relax and spec.scene == "wave_tank"
+        self.r2_wave_target = 1 if self.outflow else 0
+        self.nodes = NeighborList(256, sim.nlist.nbr.shape[1])
+        self.created = 0
+        self.deleted = 0
+        self.layers_added = 0
+        self.layers_removed = 0
+        self.node_fallbacks = 0
+        self._open_fields(0.0, 0.0)
+
+    # -------------------------------------------------------------- hooks
+    def before_step(self, t: float) -> None:
+        pass
+
+    def mid_step(self, t_half: float) -> None:
+        pass
+
+    def after_step(self, t: float, dt: float) -> None:
+        sim, P = self.sim, self.sim.P
+        if self.relax:
+            L = self.lay.relaxation_length
+            relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA)
+            if self.has_r2:
+                relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, self.lay.length - L, L, -1.0,
+                           self.r2_wave_target, *self.wave, BETA)
+        if self.inflow or self.outflow:
+            self._species(t)
+            self._top_layers(t)
+            self._open_fields(t, dt)
+
+    # ------------------------------------------------------------ species
+    def _species(self, t: float) -> None:
+        P = self.sim.P
+        s = slice(P.ng, P.n)
+        x, kind = P.x[s], P.kind[s]
+        L, wdt = self.lay.length, self.width
+        if self.inflow:
+            kind[(kind == FLUID) & (x < 0.0)] = OPEN
+        if self.outflow:
+            kind[(kind == FLUID) & (x > L)] = OPEN
+        entering = (kind == OPEN) & (x >= 0.0) & (x <= L)
+        leaving = (kind == OPEN) & ((x < -wdt) | (x > L + wdt))
+        if self.inflow and not self.outflow:
+            leaving |= (kind == OPEN) & (x > L)  # no outflow zone: nothing open may sit inside
+        new_idx = np.flatnonzero(entering)
+        if new_idx.size:
+            kind[new_idx] = FLUID
+        if leaving.any():
+            self.deleted += int(leaving.sum())
+            P.compact(~leaving)
+            # indices of the entering particles after compaction
+            keep_pos = np.cumsum(~leaving) - 1
+            new_idx = keep_pos[new_idx]
+        if new_idx.size:
+            self._create(P.ng + new_idx)
+
+    def _create(self, src: np.ndarray) -> None:
+        """A new open particle 4 dx0 further out, at the same height, for each particle in src."""
+        P = self.sim.P
+        L = self.lay.length
+        shift = np.where(P.x[src] < 0.5 * L, -self.width, self.width)
+        k = src.size
+        P.reserve(P.n + k)
+        dst = slice(P.n, P.n + k)
+        for name in ("z", "u", "w", "rho", "p", "m"):
+            getattr(P, name)[dst] = getattr(P, name)[src]
+        P.x[dst] = P.x[src] + shift
+        P.kind[dst] = OPEN
+        P.n += k
+        self.created += k
+
+    def _top_layers(self, t: float) -> None:
+        """Add or remove the top layer of an open zone when its level and theory differ by > dx0."""
+        P = self.sim.P
+        zones = []
+        if self.inflow:
+            zones.append((-self.width, 0.0, 0.0))
+        if self.outflow:
+            zones.append((self.lay.length, self.lay.length + self.width, self.lay.length))
+        for x_lo, x_hi, x_b in zones:
+            s = slice(P.ng, P.n)
+            sel = np.flatnonzero((P.kind[s] == OPEN) & (P.x[s] >= x_lo) & (P.x[s] <= x_hi)) + P.ng
+            if sel.size == 0:
+                continue
+            z_top = P.z[sel].max()
+            level = z_top + 0.5 * self.dx
+            target = eta_theory(x_b, t, *self.wave)
+            top_row = sel[P.z[sel] > z_top - 0.5 * self.dx]
+            if target - level > self.dx:
+                k = top_row.size
+                P.reserve(P.n + k)
+                dst = slice(P.n, P.n + k)
+                for name in ("x", "u", "w", "m"):
+                    getattr(P, name)[dst] = getattr(P, name)[top_row]
+                P.z[dst] = P.z[top_row] + self.dx
+                P.p[dst] = 0.0
+                P.rho[dst] = self.sim.rho0
+                P.kind[dst] = OPEN
+                P.n += k
+                self.layers_added += 1
+            elif level - target > self.dx:
+                keep = np.ones(P.n - P.ng, dtype=bool)
+                keep[top_row - P.ng] = False
+                P.compact(keep)
+                self.layers_removed += 1
+
+    # ------------------------------------------------------ open fields
+    def _open_fields(self, t: float, dt: float) -> None:
+        sim, P = self.sim, self.sim.P
+        idx = np.flatnonzero(P.kind[P.ng:P.n] == OPEN) + P.ng
+        if idx.size == 0:
+            return
+        sim._bin()
+        sim.binned = True
+        inside = np.where(P.x[idx] < 0.5 * self.lay.length, self.dx, self.lay.length - self.dx)
+        node_x = inside.astype(np.float64)
+        node_z = P.z[idx].copy()
+        self.nodes.build(node_x, node_z, 0, idx.size, P.x, P.z, P.kind, -99, sim.grid, P.sorted_idx,
+                         sim.rc, False, keep_kind=FLUID)
+        k = idx.size
+        w_node, p_node, gx, gz = np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k)
+        used = np.zeros(k, dtype=np.int64)
+        node_fields(idx, node_x, node_z, self.nodes.nbr, self.nodes.nnb, P.x, P.z, P.rho, P.m, P.w, P.p,
+                    sim.h, sim.kernel, w_node, p_node, gx, gz, used)
+        self.node_fallbacks += int((used < 2).sum())
+        set_open_particles(idx, P.x, P.z, P.u, P.w, P.p, P.rho, w_node, p_node, gx, gz, used, node_x, node_z,
+                           t, dt, self.c_w, sim.rho0, sim.c0, sim.gravity, self.pressure_mode, *self.wave)
+
+    def report(self) -> dict:
+        return {"created": self.created, "deleted": self.deleted, "layers_added": self.layers_added,
+                "layers_removed": self.layers_removed, "node_fallbacks": self.node_fallbacks,
+                "pressure": [k for k, v in PRESSURE_MODES.items() if v == self.pressure_mode][0]}
