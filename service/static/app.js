@@ -39,6 +39,14 @@
     return Number.isNaN(d.getTime()) ? "–" : d.toLocaleString();
   }
 
+  // Short form for tables: the time today, else the date.
+  function whenShort(iso) {
+    if (!iso) return "–";
+    const d = new Date(iso);
+    if (Number.isNaN(d.getTime())) return "–";
+    return d.toDateString() === new Date().toDateString() ? d.toLocaleTimeString() : d.toLocaleDateString();
+  }
+
   function token() {
     return $("token").value.trim();
   }
@@ -160,8 +168,8 @@
       const pr = node("td");
       pr.appendChild(bar(r.progress));
       tr.appendChild(pr);
-      tr.appendChild(node("td", num((r.summary && r.summary.dx) || null)));
-      tr.appendChild(node("td", when(r.created_at)));
+      tr.appendChild(node("td", num(r.dx)));
+      tr.appendChild(node("td", whenShort(r.created_at)));
       tr.addEventListener("click", () => select("run", r.id));
       tr.addEventListener("keydown", (ev) => { if (ev.key === "Enter") select("run", r.id); });
       body.appendChild(tr);
@@ -227,7 +235,7 @@
     badge($("run-status"), r.status);
     $("run-progress").value = r.progress;
     $("run-meta").textContent = `run ${r.id} · ${num(r.sim_time, 3)} of ${num(r.duration)} s simulated · `
-      + `about ${num(r.particles_est)} particles · submitted ${when(r.created_at)}`
+      + `about ${num(r.particles_est)} fluid particles estimated · submitted ${when(r.created_at)}`
       + (r.attempts > 1 ? ` · ${r.attempts} attempts` : "");
     $("run-reason").textContent = r.reason || "";
     $("run-cancel").classList.toggle("hidden", !ACTIVE.has(r.status));
@@ -320,21 +328,34 @@
       tbody.appendChild(tr);
     }
     const good = rows.filter((m) => m.status === "completed");
-    SvgChart.draw($("study-mae-chart"), {
-      series: [
-        { name: "MAE_a", x: good.map((m) => m.dx), y: good.map((m) => m.mae_a), markers: true },
-        { name: "MAE_p", x: good.map((m) => m.dx), y: good.map((m) => m.mae_p), markers: true, dash: true },
-      ],
-      xLabel: "dx0 (m)", yLabel: "MAE (fraction)", logX: true, logY: true, height: 240,
-      empty: "no MAE yet (still water has none)",
-    });
+    const hasMae = good.some((m) => Number.isFinite(m.mae_a) || Number.isFinite(m.mae_p));
+    const maeCaption = $("study-mae-chart").previousElementSibling;
+    if (hasMae || !good.length) {
+      maeCaption.textContent = "MAE against dx0";
+      SvgChart.draw($("study-mae-chart"), {
+        series: [
+          { name: "MAE_a", x: good.map((m) => m.dx), y: good.map((m) => m.mae_a), markers: true },
+          { name: "MAE_p", x: good.map((m) => m.dx), y: good.map((m) => m.mae_p), markers: true, dash: true },
+        ],
+        xLabel: "dx0 (m)", yLabel: "MAE (fraction)", logX: true, logY: true, width: 420, height: 260,
+        empty: "no finished run yet",
+      });
+    } else {  // no wave, no MAE (still water): the water level drift is what converges
+      maeCaption.textContent = "|water level drift| against dx0 (no wave: no MAE)";
+      SvgChart.draw($("study-mae-chart"), {
+        series: [{ name: "|drift|", x: good.map((m) => m.dx),
+          y: good.map((m) => (Number.isFinite(m.water_level_drift_m) ? Math.abs(m.water_level_drift_m) : null)),
+          markers: true }],
+        xLabel: "dx0 (m)", yLabel: "|drift| (m)", logX: true, logY: true, width: 420, height: 260,
+      });
+    }
     const bySpeed = good.slice().sort((a, b) => a.wall_time_s - b.wall_time_s);
     SvgChart.draw($("study-speed-chart"), {
       series: [{ name: "max(MAE_a, MAE_p)", x: bySpeed.map((m) => m.wall_time_s),
         y: bySpeed.map((m) => (m.mae_a === null && m.mae_p === null ? null : Math.max(m.mae_a || 0, m.mae_p || 0))),
         markers: true }],
-      xLabel: "wall time (s)", yLabel: "MAE (fraction)", logX: true, logY: true, height: 240,
-      empty: "no MAE yet",
+      xLabel: "wall time (s)", yLabel: "MAE (fraction)", logX: true, logY: true, width: 420, height: 260,
+      empty: "no MAE to trade against speed (no wave)",
     });
 
     const gtb = $("study-gci").tBodies[0];

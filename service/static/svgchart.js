@@ -82,17 +82,20 @@
     const H = opts.height || 280;
     const m = { l: 62, r: 16, t: 14, b: 44 };
     const series = (opts.series || []).filter((s) => s && s.x && s.y && s.x.length);
-    const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, class: "chart", role: "img" }, container);
-    const title = el("title", {}, svg);
-    title.textContent = opts.title || `${opts.yLabel || "y"} against ${opts.xLabel || "x"}`;
     const xs = [].concat(...series.map((s) => s.x));
     const ys = [].concat(...series.map((s) => s.y));
     const ax = axis(xs, opts.logX, 6);
     const ay = axis(ys, opts.logY, 5);
     if (!ax || !ay) {
-      text(svg, W / 2, H / 2, opts.empty || "nothing to plot yet", { class: "chart-empty", "text-anchor": "middle" });
-      return svg;
+      const p = document.createElement("p");
+      p.className = "chart-empty";
+      p.textContent = opts.empty || "nothing to plot yet";
+      container.appendChild(p);
+      return null;
     }
+    const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, class: "chart", role: "img" }, container);
+    const title = el("title", {}, svg);
+    title.textContent = opts.title || `${opts.yLabel || "y"} against ${opts.xLabel || "x"}`;
     const pw = W - m.l - m.r;
     const ph = H - m.t - m.b;
     const tx = opts.logX ? (v) => Math.log10(v) : (v) => v;

@@ -64,7 +64,8 @@ class RunPublic(BaseModel):
     progress: float = Field(description="simulated time / duration, 0 to 1")
     sim_time: float = Field(description="simulated time reached (s)")
     duration: float
-    particles_est: int
+    dx: float | None = Field(description="the run's dx0 (m)")
+    particles_est: int = Field(description="fluid particles estimated before the run (ghosts not counted)")
     attempts: int = Field(description="times the run was handed to Dask")
     failures: int
     cancel_requested: bool
@@ -91,7 +92,8 @@ def run_public(r: RunRecord, with_spec: bool = False) -> RunPublic:
     return RunPublic(
         id=r.id, status=r.status, case=r.case_name, key=r.store_key, created_at=iso(r.created_at),
         updated_at=iso(r.updated_at), started_at=iso(r.started_at), finished_at=iso(r.finished_at),
-        progress=round(r.progress, 4), sim_time=r.sim_time, duration=r.duration, particles_est=r.particles_est,
+        progress=round(r.progress, 4), sim_time=r.sim_time, duration=r.duration,
+        dx=(r.spec.get("resolution") or {}).get("dx"), particles_est=r.particles_est,
         attempts=r.submissions, failures=r.failures, cancel_requested=r.cancel_requested, reason=r.reason,
         study_id=r.study_id, summary=r.summary if r.status in FINISHED else None,
         spec=r.spec if with_spec else None)

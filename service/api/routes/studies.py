@@ -18,6 +18,7 @@ from fastapi import APIRouter, HTTPException
 from fastapi.responses import FileResponse
 from pydantic import ValidationError
 
+from engine.case import NAME_PATTERN
 from engine.cases import BUILTIN
 from service.api.deps import (
     AuthDep,
@@ -39,6 +40,7 @@ from service.registry import ACTIVE, RUN_STATUSES, NewRun, Registry, RunRecord, 
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
 
+NAME_RE = re.compile(NAME_PATTERN)
 FIGURE_RE = re.compile(r"^[a-z][a-z0-9_]{0,39}$")
 # Study reports are static HTML with inline styles and embedded SVG, and no script at all.
 REPORT_CSP = ("default-src 'none'; style-src 'unsafe-inline'; img-src 'self' data:; base-uri 'none'; "
@@ -59,6 +61,11 @@ def _campaign_from_body(body: Any):
     if isinstance(body["case"], str) and body["case"] not in BUILTIN:  # never a file path on the server
         raise unprocessable(["case"], f"no built-in case named {body['case'][:64]!r}; built-in: "
                                       f"{', '.join(sorted(BUILTIN))}")
+    if "name" not in body:  # as `wavetank study` names it
+        base = body["case"] if isinstance(body["case"], str) else str(body["case"].get("name", "case")) \
+            if isinstance(body["case"], dict) else "case"
+        name = f"{base}-study"
+        body = {**body, "name": name if NAME_RE.match(name) else "study"}
     try:
         return CampaignSpec.model_validate(body)
     except ValidationError as e:
