@@ -419,7 +419,7 @@
     $("submit-run").disabled = true;
     try {
       const r = await api("/api/runs", { method: "POST", body: JSON.stringify({ case: $("case").value, set: overrides }) });
-      say("run-message", `queued run ${r.id}`, true);
+      say("run-message", `queued run ${r.id}` + (r.warnings && r.warnings.length ? ` · warning: ${r.warnings.join("; ")}` : ""), true);
       state.runsOffset = 0;
       select("run", r.id);
       await refreshRuns();

@@ -50,6 +50,7 @@ class RunAccepted(BaseModel):
     id: str
     status: str
     url: str
+    warnings: list[str] = Field(default_factory=list, description="accepted but doubtful settings")
 
 
 class RunPublic(BaseModel):
@@ -99,6 +100,17 @@ def run_public(r: RunRecord, with_spec: bool = False) -> RunPublic:
         spec=r.spec if with_spec else None)
 
 
+def spec_warnings(spec) -> list[str]:
+    try:
+        from engine.case import case_warnings
+    except ImportError:  # an engine without warnings
+        return []
+    try:
+        return [str(w) for w in case_warnings(spec)]
+    except (ValueError, ArithmeticError):
+        return []
+
+
 def find_run(registry: Registry, run_id: str) -> RunRecord:
     run = registry.get_run(run_id) if ID_RE.match(run_id) else None
     if run is None:
@@ -135,7 +147,7 @@ def create_run(body: JsonBody, settings: SettingsDep, registry: RegistryDep, sto
     if rec is None:
         raise too_many_queued(settings)
     runner.kick()
-    return {"id": rec.id, "status": rec.status, "url": f"/api/runs/{rec.id}"}
+    return {"id": rec.id, "status": rec.status, "url": f"/api/runs/{rec.id}", "warnings": spec_warnings(spec)}
 
 
 @router.get("", response_model=RunList)
