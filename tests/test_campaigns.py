@@ -256,7 +256,9 @@ def test_planner_fits_error_against_dx(tmp_path):
     assert res["predicted_error"] <= target
     est = res["estimate"]
     assert est["valid"] and est["particles"] > 0 and est["steps"] > 0
-    assert est["wall_time_s"] == pytest.approx(est["particles"] * est["steps"] / 2.0e5)
+    factor = res["rate"]["particle_factor"]  # synthetic runs stepped 1000 particles
+    assert est["particles_stepped"] == pytest.approx(est["particles"] * factor, abs=1)
+    assert est["wall_time_s"] == pytest.approx(est["particles"] * factor * est["steps"] / 2.0e5)
     assert res["rate"]["particle_steps_per_s"] == 2.0e5
     assert len(res["estimates_vs_record"]) == 3
     json.dumps(res, allow_nan=False)

@@ -63,7 +63,8 @@ def external_cluster(tmp_path_factory):
 
     try:
         spawn("scheduler", _dask_command("scheduler", "--host", "127.0.0.1", "--port", "0",
-                                         "--no-dashboard", "--scheduler-file", str(sched_file)))
+                                         "--no-dashboard", "--dashboard-address", "127.0.0.1:0",
+                                         "--scheduler-file", str(sched_file)))
         deadline = time.monotonic() + START_TIMEOUT_S
         while not sched_file.exists() and time.monotonic() < deadline:
             assert procs[0].poll() is None, (base / "scheduler.log").read_text()

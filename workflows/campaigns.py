@@ -488,7 +488,7 @@ def _analysis(campaign: CampaignSpec, rows: list[dict]) -> dict:
 def _figures(campaign: CampaignSpec, rows: list[dict]) -> dict[str, tuple[Any, str]]:
     figs = {"speed_accuracy": (charts.speed_accuracy(rows, f"{campaign.name}: speed against accuracy"),
                                "MAE_a and MAE_p against wall time and particle-steps (log axes), Pareto front dashed")}
-    if campaign.kind in ("resolution", "methods"):
+    if campaign.kind == "resolution" or (campaign.kind == "methods" and len(campaign.dx_values() or []) > 1):
         figs["mae_vs_dx"] = (charts.mae_vs_dx(rows, f"{campaign.name}: MAE against dx0"),
                              "MAE_a and MAE_p against dx0 with the fitted order p")
     if campaign.kind == "stability":

@@ -46,7 +46,7 @@ def get_client(scheduler: str | None = None, n_workers: int | None = None, timeo
     env = {**WORKER_ENV, "PYTHONPATH": _python_path()}
     cluster = distributed.LocalCluster(
         n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-        env=env, dashboard_address=cluster_kwargs.pop("dashboard_address", None),
+        env=env, dashboard_address=cluster_kwargs.pop("dashboard_address", "127.0.0.1:0"),  # loopback, any free port
         **cluster_kwargs,
     )
     try:

@@ -52,16 +52,22 @@ def step_estimate(spec: CaseSpec) -> tuple[float, int]:
     return dt, int(math.ceil(spec.duration / dt))
 
 
-def cost_estimate(spec: CaseSpec, dx: float, rate: float) -> dict:
-    """Particles, steps, particle-steps and wall time (s) of the case at dx; valid False with the reason if refused."""
+def cost_estimate(spec: CaseSpec, dx: float, rate: float, particle_factor: float = 1.0) -> dict:
+    """Particles, steps, particle-steps and wall time (s) of the case at dx; valid False with the reason if refused.
+
+    particles is engine.case.estimate_particles (fluid + 10 %); the wall time counts particles x
+    particle_factor (all particles the engine steps, ghosts and open-boundary layers included, as
+    measured on record) x steps / rate.
+    """
     try:
         at_dx = resolve_case(spec, {"resolution.dx": dx})
     except ValueError as e:
         return {"dx": dx, "valid": False, "reason": str(e)}
     dt, steps = step_estimate(at_dx)
     particles = estimate_particles(at_dx)
-    return {"dx": dx, "valid": True, "particles": particles, "dt": dt, "steps": steps,
-            "particle_steps": float(particles) * steps, "wall_time_s": float(particles) * steps / rate}
+    stepped = float(particles) * particle_factor
+    return {"dx": dx, "valid": True, "particles": particles, "particles_stepped": int(round(stepped)), "dt": dt,
+            "steps": steps, "particle_steps": stepped * steps, "wall_time_s": stepped * steps / rate}
 
 
 def measured_rate(records: list[dict], store: Store) -> tuple[float, str]:
@@ -85,7 +91,21 @@ def nice_floor(dx: float) -> float:
     return math.floor(dx / scale + 1e-9) * scale
 
 
-def _estimates_vs_record(spec: CaseSpec, records: list[dict], rate: float) -> list[dict]:
+def particle_factor(spec: CaseSpec, records: list[dict]) -> float:
+    """Median ratio of the particles a run stepped (summary 'particles') to estimate_particles; 1 without records."""
+    ratios = []
+    for r in records:
+        try:
+            est = estimate_particles(resolve_case(spec, {"resolution.dx": r["dx"]}))
+        except ValueError:
+            continue
+        actual = number(r["summary"].get("particles"))
+        if est > 0 and actual > 0:
+            ratios.append(actual / est)
+    return statistics.median(ratios) if ratios else 1.0
+
+
+def _estimates_vs_record(spec: CaseSpec, records: list[dict], rate: float, factor: float) -> list[dict]:
     """How the cost estimates compare with each matching run on record (same duration as that run)."""
     out = []
     for r in records:
@@ -98,7 +118,8 @@ def _estimates_vs_record(spec: CaseSpec, records: list[dict], rate: float) -> li
         particles = estimate_particles(at)
         out.append({"dx": r["dx"], "key": r["key"], "particles_estimated": particles,
                     "particles": number(s.get("particles")), "steps_estimated": steps, "steps": number(s.get("steps")),
-                    "wall_time_estimated_s": particles * steps / rate, "wall_time_s": number(s.get("wall_time_s"))})
+                    "wall_time_estimated_s": particles * factor * steps / rate,
+                    "wall_time_s": number(s.get("wall_time_s"))})
     return out
 
 
@@ -108,6 +129,7 @@ def plan(spec: CaseSpec, target_mae: float, store: Store, candidates: tuple[floa
         raise ValueError(f"target MAE must be a positive fraction (e.g. 0.02 for 2 %), got {target_mae!r}")
     records = matching_records(spec, store)
     rate, rate_basis = measured_rate(records, store)
+    factor = particle_factor(spec, records)
     usable = [r for r in records if r["status"] == "completed" and r["error"] > 0]
     passes = [r for r in usable if r["error"] <= target_mae]
     misses = [r for r in usable if r["error"] > target_mae]
@@ -116,7 +138,7 @@ def plan(spec: CaseSpec, target_mae: float, store: Store, candidates: tuple[floa
     out = {"case": spec.name, "target_mae": target_mae, "recommended_dx": None, "basis": "none",
            "predicted_error": None, "estimate": None, "fit": fit,
            "records": [{k: r[k] for k in ("key", "dx", "duration", "status", "mae_a", "mae_p", "error")} for r in records],
-           "rate": {"particle_steps_per_s": rate, "basis": rate_basis}, "note": ""}
+           "rate": {"particle_steps_per_s": rate, "basis": rate_basis, "particle_factor": factor}, "note": ""}
     choice = []  # (dx, basis, predicted error)
     if passes:
         best = max(passes, key=lambda r: r["dx"])
@@ -129,7 +151,7 @@ def plan(spec: CaseSpec, target_mae: float, store: Store, candidates: tuple[floa
         out["note"] = f"fitted order p = {fit['p']:.2f} <= 0: the error does not fall with dx on record; "
     if choice:
         dx, basis, err = max(choice, key=lambda c: c[0])
-        est = cost_estimate(spec, dx, rate)
+        est = cost_estimate(spec, dx, rate, factor)
         out.update(recommended_dx=dx, basis=basis, predicted_error=err, estimate=est)
         if not est["valid"]:
             out["note"] += f"dx = {dx:g} m is refused by the case checks ({est['reason']}); "
@@ -145,6 +167,6 @@ def plan(spec: CaseSpec, target_mae: float, store: Store, candidates: tuple[floa
         out["note"] = ("nothing on record for this case with an MAE: run a resolution study first "
                        "(wavetank study); costs below for the standard dx list")
     dxs = sorted(set(candidates) | ({out["recommended_dx"]} if out["recommended_dx"] else set()), reverse=True)
-    out["estimates"] = [cost_estimate(spec, dx, rate) for dx in dxs]
-    out["estimates_vs_record"] = _estimates_vs_record(spec, records, rate)
+    out["estimates"] = [cost_estimate(spec, dx, rate, factor) for dx in dxs]
+    out["estimates_vs_record"] = _estimates_vs_record(spec, records, rate, factor)
     return jsonable(out)
