@@ -20,8 +20,8 @@ from engine.diagnostics.snapshot import Snapshot, take_snapshot
 from engine.kernels.forces import FLUID, WALL
 from engine.kernels.smoothing import GAUSSIAN, kernel_w
 from validation import metrics
-from validation.beach import (BeachRecord, beach_metrics, hunt_reference, noise_band, pressure_noise,
-                              runup_statistics, still_water_companion)
+from validation.beach import (BeachRecord, beach_metrics, hunt_reference, noise_band, noise_times,
+                              pressure_noise, runup_statistics, still_water_companion)
 from workflows.snapshots import pressure_figure, read_vtk, write_vtk
 
 DX = 0.02
@@ -194,6 +194,12 @@ def test_noise_band_is_a_wavelength_centred_on_r1_edge():
     assert still.scene == "still_water" and layout(still).toe_x == pytest.approx(lay.toe_x)
     slo, shi = noise_band(still)
     assert shi - slo == pytest.approx(lay.wavelength) and 0 < slo and shi < lay.toe_x
+
+
+def test_noise_instants_cover_the_last_two_periods_and_fit_short_runs():
+    assert noise_times(builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None})) == \
+        pytest.approx([36.5 + 0.5 * i for i in range(8)])
+    assert noise_times(builtin_spec("still-water", {"duration": 0.3})) == pytest.approx([0.3])
 
 
 def test_pressure_noise_is_zero_for_hydrostatic_and_sees_added_noise():

@@ -132,6 +132,8 @@ def runup_statistics(t, runup, period: float, window: tuple[float, float]) -> di
     t = np.asarray(t, dtype=np.float64)
     r = np.asarray(runup, dtype=np.float64)
     t0, t1 = float(window[0]), min(float(window[1]), float(t[-1]) if t.size else float(window[1]))
+    if not t1 > t0:
+        return {"mean": None, "max": None, "maxima": [], "n_periods": 0, "window": None}
     edges = []
     k = 1
     while t1 - k * period >= t0 - 1e-9:
@@ -279,8 +281,8 @@ def noise_times(spec: CaseSpec) -> list[float]:
         step, span = 0.25, min(1.0, 0.5 * D)
     else:
         step, span = spec.wave.period / 4, min(2 * spec.wave.period, 0.5 * D)
-    n = int(round(span / step))
-    return [D - span + (i + 1) * step for i in range(n)] if n else [D]
+    n = max(int(round(span / step)), 1)
+    return [D - span + (i + 1) * span / n for i in range(n)]
 
 
 def still_water_companion(spec: CaseSpec, duration: float | None = None) -> CaseSpec:
@@ -329,10 +331,11 @@ def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None
         out["runup_m_reason"] = "no beach observers were attached"
         return out
     times = np.asarray(times, dtype=np.float64)
-    eta = np.asarray(eta, dtype=np.float64).reshape(times.size, -1)
+    eta = np.asarray(eta, dtype=np.float64)
+    eta = eta.reshape(times.size, -1) if times.size else np.zeros((0, len(spec.gauges)))
     lay = layout(spec)
     arr = rec.arrays()
-    wave = spec.scene != "still_water"
+    wave = spec.scene != "still_water" and lay.toe_x is not None
     T = spec.wave.period
     t_end = float(arr["runup_t"][-1]) if arr["runup_t"].size else 0.0
     out["runup_method"] = ("kernel-sum front on the line 0.5 dx0 above the slope (level 0.5 of the "
@@ -349,7 +352,10 @@ def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None
         out["runup_periods"] = st["n_periods"]
         out["runup_window_s"] = st["window"]
         out["runup_maxima_m"] = st["maxima"]
-        if st["mean"] is None:
+        if st["window"] is None:
+            out["runup_m_reason"] = (f"the run ended (t = {t_end:.2f} s) before the steady window "
+                                     f"starts at {win[0]:.2f} s (ramp + travel to the shoreline + T)")
+        elif st["mean"] is None:
             out["runup_m_reason"] = "no wet point found on the slope in the window"
         mnd = arr["min_normal_distance"]
         out["slope_min_normal_distance_m"] = float(np.nanmin(mnd)) if np.isfinite(mnd).any() else None
@@ -386,7 +392,7 @@ def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None
                 out[f"wave_height_{label}_ratio"] = out[f"wave_height_{label}_m"] / out[f"shoaling_{label}_m"]
     else:
         for k in ("runup_hunt_m", "runup_ratio", "wave_height_G1_m", "wave_height_G2_m", "shoaling_G1_m"):
-            out[f"{k}_reason"] = "no wave (still water)"
+            out[f"{k}_reason"] = "no wave (still water)" if lay.toe_x is not None else "no slope in this scene"
     if rec.noise:
         out.update(noise_summary(rec.noise))
         out["boundary_pressure_noise_band_m"] = list(rec.band) if rec.band else None
