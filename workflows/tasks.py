@@ -100,12 +100,19 @@ class ProgressFeed:
 
     def __init__(self, client):
         self.latest: dict[str, dict] = {}
+        # A client holds one handler per topic: keep calling one that someone else subscribed before us.
+        self._previous = getattr(client, "_event_handlers", {}).get(PROGRESS_TOPIC)
         client.subscribe_topic(PROGRESS_TOPIC, self._handle)
 
     def _handle(self, event) -> None:
         _, msg = event
         if isinstance(msg, dict) and "key" in msg:
             self.latest[msg["key"]] = msg
+        if self._previous is not None:
+            try:
+                self._previous(event)
+            except Exception:
+                pass
 
     def get(self, key: str) -> dict | None:
         return self.latest.get(key)
