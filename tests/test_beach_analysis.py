@@ -317,7 +317,7 @@ def test_coarse_paper_beach_runs_up_and_stays_above_the_slope(tmp_path):
     from engine.simulation import Simulation
     from workflows.beach_observers import attach_beach_observers
 
-    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None, "duration": 4.5,
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None, "duration": 5.0,
                                         "wave.ramp_periods": 0.5, "tank.relaxation_length": 2.5,
                                         "gauges": [], "probes": []})
     sim = Simulation(spec)
