@@ -88,6 +88,8 @@ class NumericsSpec(_Strict):
     cfl: Annotated[float, Field(gt=0, le=2.0, allow_inf_nan=False)] = 0.2
     sound_speed_factor: Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)] = 10.0
     dt: PosFloat | None = None
+    # how open (buffer) particles get their pressure: see engine/boundary/open_zone.py
+    open_pressure: Literal["extrapolate", "orlanski", "orlanski_lagrangian"] = "extrapolate"
 
 
 def _check_name(v: str) -> str:

@@ -107,3 +107,13 @@ class NeighborList:
             if most <= self.nbr.shape[1]:
                 return most
             self.nbr = np.zeros((self.nbr.shape[0], most + 16), dtype=np.int32)
+
+
+@njit(parallel=True, cache=True)
+def max_displacement2(first, n, x, z, x_ref, z_ref):
+    """Largest squared displacement since the last list build."""
+    d2 = 0.0
+    for i in prange(first, n):
+        d = (x[i] - x_ref[i]) ** 2 + (z[i] - z_ref[i]) ** 2
+        d2 = max(d2, d)
+    return d2

@@ -19,15 +19,19 @@ from engine.case import CaseSpec
 from engine.diagnostics.gauges import probe_values, surface_levels
 from engine.diagnostics.guard import REASONS, field_extremes
 from engine.integrators import corrector, predictor, save_state
-from engine.kernels.density_gradient import density_gradient
-from engine.kernels.forces import FLUID, OPEN, WALL, fluid_rates
+from engine.kernels.density_gradient import density_gradient, volumes
+from engine.kernels.forces import DEAD, FLUID, WALL, fluid_rates
 from engine.kernels.ghosts import update_ghosts
-from engine.neighbors import CellGrid, NeighborList, bin_particles
+from engine.neighbors import CellGrid, NeighborList, bin_particles, max_displacement2
 from engine.scene import Scene, build_scene
 from engine.scene.walls import count_behind_walls
 
-PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "p", "m", "kind",
-                   "x0", "z0", "u0", "w0", "rho_0", "ax", "az", "drho", "gradx", "gradz", "cell_id")
+PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "p", "m", "kind", "x_ref", "z_ref",
+                   "x0", "z0", "u0", "w0", "rho_0", "ax", "az", "drho", "gradx", "gradz", "vol", "cell_id")
+
+# Verlet skin of the neighbour lists, in h: lists hold pairs within rc + skin and are
+# rebuilt when some particle has moved more than skin/2 since the last build.
+SKIN_OVER_H = 0.15
 
 
 class Particles:
@@ -44,6 +48,7 @@ class Particles:
         self.kind = np.full(cap, -1, dtype=np.int8)
         self.x0, self.z0, self.u0, self.w0, self.rho_0 = f64(), f64(), f64(), f64(), f64()
         self.ax, self.az, self.drho, self.gradx, self.gradz = f64(), f64(), f64(), f64(), f64()
+        self.x_ref, self.z_ref, self.vol = f64(), f64(), f64()
         self.cell_id = np.zeros(cap, dtype=np.int64)
         for name in ("x", "z", "rho", "p", "m", "kind"):
             getattr(self, name)[:n] = getattr(scene, name)
@@ -64,6 +69,13 @@ class Particles:
             new[: old.size] = old
             setattr(self, name, new)
         return True
+
+    def permute(self, order: np.ndarray) -> None:
+        """Reorder the mobile particles: new position k takes old particle ng + order[k]."""
+        idx = self.ng + order
+        for name in PARTICLE_FIELDS:
+            arr = getattr(self, name)
+            arr[self.ng: self.n] = arr[idx]
 
     def compact(self, keep: np.ndarray) -> None:
         """Remove particles [ng, n) where keep is False (keep has length n - ng), preserving order."""
@@ -144,10 +156,15 @@ class Simulation:
         self.scene = build_scene(spec)
         sc = self.scene
         self.P = Particles(sc)
-        self.grid = CellGrid(*sc.bounds, cell=sc.rc)
-        width = int(math.pi * (sc.rc / sc.dx) ** 2 * 1.5) + 16
+        self.skin = SKIN_OVER_H * sc.h
+        self.r_list = sc.rc + self.skin
+        self.grid = CellGrid(*sc.bounds, cell=self.r_list)
+        width = int(math.pi * (self.r_list / sc.dx) ** 2 * 1.3) + 16
         self.nlist = NeighborList(self.P.capacity, width)
+        self.pair_fv = np.zeros(self.nlist.nbr.shape)
         self.mlist = NeighborList(max(sc.ng, 1), width)
+        self.rebuild_needed = True
+        self.rebuilds = 0
         num = spec.numerics
         self.h, self.rc, self.kernel = sc.h, sc.rc, sc.kernel
         self.c0, self.rho0, self.gravity = sc.c0, sc.rho0, sc.gravity
@@ -189,19 +206,38 @@ class Simulation:
                              P.cell_id, g.cell_start, g.cursor, P.sorted_idx)
 
     def neighbor_search(self) -> None:
-        t0 = time.perf_counter()
+        """Rebuild the Verlet lists when needed: compact deleted particles, reorder by cell, list."""
         P = self.P
-        if P.capacity > self.nlist.nbr.shape[0]:
-            self.nlist = NeighborList(P.capacity, self.nlist.nbr.shape[1])
+        if not self.rebuild_needed:
+            d2 = max_displacement2(P.ng, P.n, P.x, P.z, P.x_ref, P.z_ref)
+            if d2 <= (0.5 * self.skin) ** 2:
+                return
+        t0 = time.perf_counter()
+        dead = P.kind[P.ng:P.n] == DEAD
+        if dead.any():
+            P.compact(~dead)
         out = self._bin()
         if out:
             raise Diverged("escaped_domain", self.t, f"{out} particle(s) outside the domain box")
-        self.nlist.build(P.x, P.z, P.ng, P.n, P.x, P.z, P.kind, -99, self.grid, P.sorted_idx,
-                         self.rc, True)
+        # locality: mobile particles in cell order (ghosts keep [0, ng))
+        order = P.sorted_idx[: P.n]
+        order = order[order >= P.ng] - P.ng
+        P.permute(order)
+        self._bin()
+        if P.capacity > self.nlist.nbr.shape[0]:
+            self.nlist = NeighborList(P.capacity, self.nlist.nbr.shape[1])
+        self.nlist.build(P.x, P.z, P.ng, P.n, P.x, P.z, P.kind, DEAD, self.grid, P.sorted_idx,
+                         self.r_list, True)
+        if self.pair_fv.shape != self.nlist.nbr.shape:
+            self.pair_fv = np.zeros(self.nlist.nbr.shape)
         sc = self.scene
         if sc.ng:
             self.mlist.build(sc.xm, sc.zm, 0, sc.ng, P.x, P.z, P.kind, WALL, self.grid, P.sorted_idx,
-                             self.rc, False)
+                             self.r_list, False)
+        P.x_ref[: P.n] = P.x[: P.n]
+        P.z_ref[: P.n] = P.z[: P.n]
+        self.rebuild_needed = False
+        self.rebuilds += 1
         self.timings["neighbors"] += time.perf_counter() - t0
 
     def evaluate(self) -> None:
@@ -213,11 +249,12 @@ class Simulation:
                           P.x, P.z, P.u, P.w, P.rho, P.p, P.m, self.h, self.kernel, self.rho0, self.c0,
                           self.gravity, False)
         t1 = time.perf_counter()
-        density_gradient(P.ng, P.n, P.x, P.z, P.rho, P.m, self.nlist.nbr, self.nlist.nnb, self.h,
-                         self.kernel, P.gradx, P.gradz)
+        volumes(P.n, P.m, P.rho, P.vol)
+        density_gradient(P.ng, P.n, P.x, P.z, P.rho, P.vol, self.nlist.nbr, self.nlist.nnb, self.h,
+                         self.kernel, P.gradx, P.gradz, self.pair_fv)
         t2 = time.perf_counter()
-        fluid_rates(P.ng, P.n, P.x, P.z, P.u, P.w, P.rho, P.p, P.m, P.kind, P.gradx, P.gradz,
-                    self.nlist.nbr, self.nlist.nnb, self.h, self.kernel, self.c0, self.rho0,
+        fluid_rates(P.ng, P.n, P.x, P.z, P.u, P.w, P.rho, P.p, P.kind, P.gradx, P.gradz,
+                    self.nlist.nbr, self.nlist.nnb, self.pair_fv, self.h, self.c0, self.rho0,
                     self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho)
         t3 = time.perf_counter()
         self.timings["walls"] += t1 - t0

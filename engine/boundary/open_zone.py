@@ -30,11 +30,12 @@ def node_fields(idx, node_x, node_z, nbr, nnb, x, z, rho, m, w, p, h, kernel,
 def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_node, order_used, node_x, node_z,
                        t, dt, c_w, rho0, c0, gravity, pressure_mode,
                        height, period, depth, k, order, t_ramp):
-    """u from theory; w from the node; P by Orlanski's radiation condition (mode 0) or by
-    first-order extrapolation from the node (mode 1); rho from the equation of state.
-
-    Orlanski, written for a particle that moves with (u, w): dP/dt = -(C_w - u) dP/dx + w dP/dz,
-    i.e. dP/dt + C_w dP/dx = 0 at a fixed point in the wave direction (+x), plus advection.
+    """u from theory; w from the node; rho from the equation of state; P by
+    mode 0: Orlanski's radiation condition as method.md states it, P += -C_w dt dP/dx|node
+            (the wave travels in +x at both boundaries: inflow into the tank, outflow out of it);
+    mode 1: first-order extrapolation from the node, P = P_node + grad P_node . (r - r_node)
+            (Tafuni et al. 2018), the default: it was stable where mode 0 drifted (docs/validation.md);
+    mode 2: Orlanski for a particle that moves with (u, w): dP/dt = -(C_w - u) dP/dx + w dP/dz.
     """
     inv_c2 = 1.0 / (c0 * c0)
     for q in prange(idx.shape[0]):
@@ -44,6 +45,8 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
         if order_used[q] >= 0:
             w[i] = w_node[q]
             if pressure_mode == 0:
+                p[i] = p[i] - dt * c_w * dpdx_node[q]
+            elif pressure_mode == 2:
                 p[i] = p[i] + dt * (-(c_w - u[i]) * dpdx_node[q] + w[i] * dpdz_node[q])
             else:
                 p[i] = p_node[q] + dpdx_node[q] * (x[i] - node_x[q]) + dpdz_node[q] * (z[i] - node_z[q])

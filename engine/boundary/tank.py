@@ -17,17 +17,17 @@ import numpy as np
 
 from engine.boundary.open_zone import node_fields, set_open_particles
 from engine.boundary.relaxation import relax_zone
-from engine.kernels.forces import FLUID, OPEN
+from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.neighbors import NeighborList
 from engine.waves.stokes import eta as eta_theory
 from engine.waves.stokes import theory_order, wavenumber
 
 BETA = 3.5
-PRESSURE_MODES = {"orlanski": 0, "extrapolate": 1}
+PRESSURE_MODES = {"orlanski": 0, "extrapolate": 1, "orlanski_lagrangian": 2}
 
 
 class WaveBoundary:
-    def __init__(self, sim, pressure: str = "extrapolate"):
+    def __init__(self, sim):
         self.sim = sim
         spec = sim.spec
         lay = sim.scene.layout
@@ -39,7 +39,7 @@ class WaveBoundary:
         self.dx = sim.scene.dx
         self.width = 4 * self.dx
         self.c_w = math.sqrt(sim.gravity * self.d)
-        self.pressure_mode = PRESSURE_MODES[pressure]
+        self.pressure_mode = PRESSURE_MODES[spec.numerics.open_pressure]
         self.relax = lay.relaxation_length > 0
         self.inflow = lay.inflow_open
         self.outflow = lay.outflow_open
@@ -92,26 +92,32 @@ class WaveBoundary:
         if new_idx.size:
             kind[new_idx] = FLUID
         if leaving.any():
+            # tombstones: outside every fluid particle's support, compacted at the next list rebuild
             self.deleted += int(leaving.sum())
-            P.compact(~leaving)
-            # indices of the entering particles after compaction
-            keep_pos = np.cumsum(~leaving) - 1
-            new_idx = keep_pos[new_idx]
+            kind[leaving] = DEAD
         if new_idx.size:
             self._create(P.ng + new_idx)
 
     def _create(self, src: np.ndarray) -> None:
-        """A new open particle 4 dx0 further out, at the same height, for each particle in src."""
+        """A new open particle 4 dx0 further out, at the same height, for each particle in src.
+
+        It lands outside every fluid particle's support, so the lists need no rebuild for it;
+        it has no neighbours of its own until the next rebuild."""
         P = self.sim.P
         L = self.lay.length
         shift = np.where(P.x[src] < 0.5 * L, -self.width, self.width)
         k = src.size
-        P.reserve(P.n + k)
+        if P.reserve(P.n + k):
+            self.sim.rebuild_needed = True
         dst = slice(P.n, P.n + k)
-        for name in ("z", "u", "w", "rho", "p", "m"):
+        for name in ("z", "u", "w", "rho", "p", "m", "vol"):
             getattr(P, name)[dst] = getattr(P, name)[src]
         P.x[dst] = P.x[src] + shift
+        P.x_ref[dst] = P.x[dst]
+        P.z_ref[dst] = P.z[dst]
         P.kind[dst] = OPEN
+        nnb = self.sim.nlist.nnb
+        nnb[P.n: min(P.n + k, nnb.size)] = 0
         P.n += k
         self.created += k
 
@@ -136,7 +142,7 @@ class WaveBoundary:
                 k = top_row.size
                 P.reserve(P.n + k)
                 dst = slice(P.n, P.n + k)
-                for name in ("x", "u", "w", "m"):
+                for name in ("x", "u", "w", "m", "vol"):
                     getattr(P, name)[dst] = getattr(P, name)[top_row]
                 P.z[dst] = P.z[top_row] + self.dx
                 P.p[dst] = 0.0
@@ -144,11 +150,11 @@ class WaveBoundary:
                 P.kind[dst] = OPEN
                 P.n += k
                 self.layers_added += 1
+                self.sim.rebuild_needed = True
             elif level - target > self.dx:
-                keep = np.ones(P.n - P.ng, dtype=bool)
-                keep[top_row - P.ng] = False
-                P.compact(keep)
+                P.kind[top_row] = DEAD
                 self.layers_removed += 1
+                self.sim.rebuild_needed = True
 
     # ------------------------------------------------------ open fields
     def _open_fields(self, t: float, dt: float) -> None:
@@ -156,13 +162,13 @@ class WaveBoundary:
         idx = np.flatnonzero(P.kind[P.ng:P.n] == OPEN) + P.ng
         if idx.size == 0:
             return
-        sim._bin()
-        sim.binned = True
         inside = np.where(P.x[idx] < 0.5 * self.lay.length, self.dx, self.lay.length - self.dx)
         node_x = inside.astype(np.float64)
         node_z = P.z[idx].copy()
+        # the cell binning is the last rebuild's (or a gauge sample's): particles have moved less
+        # than skin/2 since, so searching rc + skin finds every fluid particle within rc
         self.nodes.build(node_x, node_z, 0, idx.size, P.x, P.z, P.kind, -99, sim.grid, P.sorted_idx,
-                         sim.rc, False, keep_kind=FLUID)
+                         sim.r_list, False, keep_kind=FLUID)
         k = idx.size
         w_node, p_node, gx, gz = np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k)
         used = np.zeros(k, dtype=np.int64)

@@ -7,7 +7,7 @@ scanning down from above the highest expected crest (method.md section 6).
 
 from numba import njit
 
-from engine.kernels.forces import WALL
+from engine.kernels.forces import DEAD, WALL
 from engine.kernels.smoothing import kernel_w
 
 
@@ -23,7 +23,7 @@ def _fraction(xq, zq, x, z, m, rho, kind, cell_start, sorted_idx, x_lo, z_lo, in
             c = ix * ncz + iz
             for k in range(cell_start[c], cell_start[c + 1]):
                 j = sorted_idx[k]
-                if kind[j] == WALL:
+                if kind[j] == WALL or kind[j] == DEAD:
                     continue
                 wv = kernel_w((xq - x[j]) ** 2 + (zq - z[j]) ** 2, h, kernel) * m[j] / rho[j]
                 s += wv

@@ -1,6 +1,8 @@
 """Renormalised density gradient <grad rho>^L (Antuono et al. 2012), for the delta-SPH term.
 
 L_i = [sum_j (r_j - r_i) (x) grad_i W_ij V_j]^-1 and <grad rho>_i = L_i sum_j (rho_j - rho_i) grad_i W_ij V_j.
+The pass also stores F_ij V_j for every listed pair (grad_i W_ij V_j = F_ij V_j r_ij), which the
+force pass of the same evaluation reuses instead of evaluating the kernel again.
 """
 
 from numba import njit, prange
@@ -14,7 +16,13 @@ DET_MIN = 0.25
 
 
 @njit(parallel=True, cache=True)
-def density_gradient(first, n, x, z, rho, m, nbr, nnb, h, kernel, gradx, gradz):
+def volumes(n, m, rho, vol):
+    for i in prange(n):
+        vol[i] = m[i] / rho[i]
+
+
+@njit(parallel=True, cache=True)
+def density_gradient(first, n, x, z, rho, vol, nbr, nnb, h, kernel, gradx, gradz, pair_fv):
     for i in prange(first, n):
         m00 = m01 = m11 = 0.0
         gx = gz = 0.0
@@ -25,7 +33,8 @@ def density_gradient(first, n, x, z, rho, m, nbr, nnb, h, kernel, gradx, gradz):
             j = nbr[i, k]
             dx = xi - x[j]
             dz = zi - z[j]
-            fv = kernel_f(dx * dx + dz * dz, h, kernel) * m[j] / rho[j]
+            fv = kernel_f(dx * dx + dz * dz, h, kernel) * vol[j]
+            pair_fv[i, k] = fv
             # grad_i W = F r_ij ; (r_j - r_i) (x) grad_i W = -F r_ij (x) r_ij
             m00 -= fv * dx * dx
             m01 -= fv * dx * dz

@@ -8,16 +8,16 @@ extrapolated hydrostatically, so the linear part cancels as it should).
 
 from numba import njit, prange
 
-from engine.kernels.smoothing import kernel_f
-
 FLUID = 0
 WALL = 1
 OPEN = 2
+DEAD = -1  # a deleted particle awaiting compaction at the next list rebuild
 
 
 @njit(parallel=True, cache=True)
-def fluid_rates(first, n, x, z, u, w, rho, p, m, kind, gradx, gradz, nbr, nnb,
-                h, kernel, c0, rho0, alpha, delta, gravity, ax, az, drho):
+def fluid_rates(first, n, x, z, u, w, rho, p, kind, gradx, gradz, nbr, nnb, pair_fv,
+                h, c0, rho0, alpha, delta, gravity, ax, az, drho):
+    """pair_fv[i, k] = F_ij V_j from the density-gradient pass of the same evaluation."""
     visc_c = alpha * h * c0 * rho0
     diff_c = delta * h * c0
     eps = 0.01 * h * h
@@ -44,7 +44,7 @@ def fluid_rates(first, n, x, z, u, w, rho, p, m, kind, gradx, gradz, nbr, nnb,
             dx = xi - x[j]
             dz = zi - z[j]
             r2 = dx * dx + dz * dz
-            fv = kernel_f(r2, h, kernel) * m[j] / rho[j]
+            fv = pair_fv[i, k]
             du = ui - u[j]
             dw = wi - w[j]
             udotr = du * dx + dw * dz
