@@ -143,6 +143,11 @@ def test_health_cases_and_dashboard(live):
     for asset in ("/static/app.js", "/static/svgchart.js", "/static/style.css"):
         assert live.http.get(asset).status_code == 200
     assert live.http.get("/openapi.json").json()["paths"]["/api/runs"]
+    # CORS is off by default: no cross-origin grant, not even on a preflight
+    pre = live.http.options("/api/runs", headers={"Origin": "https://evil.example",
+                                                  "Access-Control-Request-Method": "POST"})
+    assert "access-control-allow-origin" not in pre.headers
+    assert "access-control-allow-origin" not in live.http.get("/api/health", headers={"Origin": "https://x"}).headers
 
 
 # ---------------------------------------------------------------- a run end to end
