@@ -240,6 +240,8 @@ def test_snapshot_copies_mobile_particles_and_optionally_ghosts():
     assert s.p[0] != 99.0  # a copy, not a view
     g = take_snapshot(P, 1.5, include_ghosts=True)
     assert g.n == 7 and g.n_ghosts == 3 and (g.kind[:3] == WALL).all()
+    P.kind[4] = -1  # a deleted particle awaiting compaction
+    assert take_snapshot(P, 1.5).n == 3
 
 
 @pytest.mark.parametrize("binary", [True, False])

@@ -104,7 +104,7 @@ def _runup(first, n, x, z, m, rho, kind, toe_x, toe_z, tan_beta, s_top,
     n_below = 0
     reach = max(offset + rc, band + 2.0 * dx0)
     for i in range(first, n):
-        if kind[i] == WALL:
+        if kind[i] == WALL or kind[i] < 0:  # ghosts, and deleted particles awaiting compaction
             continue
         ddx = x[i] - toe_x
         ddz = z[i] - toe_z

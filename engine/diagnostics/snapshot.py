@@ -1,7 +1,7 @@
 """Particle snapshots: a compact, independent copy of the particle state at one instant.
 
 `take_snapshot(P, t)` copies x, z, u, w, p, rho and kind of the mobile
-particles [ng, n) (optionally the wall ghosts [0, ng) too, first) as float32
+particles [ng, n) (optionally the wall ghosts [0, ng) too, first; deleted particles left out) as float32
 (kind as int8): about 25 bytes a particle, enough for pictures, VTK files and
 band statistics, and safe to keep while the simulation goes on (nothing is
 shared with the live arrays). Writing files is workflows/ business.
@@ -47,6 +47,7 @@ def take_snapshot(P, t: float, include_ghosts: bool = False, dtype=np.float32) -
     """Copy of the particle state of P (an engine.simulation.Particles or anything with the same arrays)."""
     lo = 0 if include_ghosts else int(P.ng)
     hi = int(P.n)
-    cols = [np.array(getattr(P, f)[lo:hi], dtype=dtype) for f in FIELDS]
-    kind = np.array(P.kind[lo:hi], dtype=np.int8)
-    return Snapshot(float(t), *cols, kind, int(P.ng) if include_ghosts else 0)
+    live = np.asarray(P.kind[lo:hi]) >= 0  # deleted particles (kind < 0) awaiting compaction are left out
+    cols = [np.array(getattr(P, f)[lo:hi][live], dtype=dtype) for f in FIELDS]
+    kind = np.array(P.kind[lo:hi][live], dtype=np.int8)
+    return Snapshot(float(t), *cols, kind, int(live[: int(P.ng) - lo].sum()) if include_ghosts else 0)
