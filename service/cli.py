@@ -54,14 +54,16 @@ def cmd_run(args) -> int:
     out = Path(args.out or Path("runs") / spec.name)
     bar, update = _progress_bar(spec.duration)
     try:
-        summary = run_case(spec, out, progress=update, snapshots=args.snapshots) if args.snapshots else run_case(spec, out, progress=update)
+        summary = run_case(spec, out, progress=update, snapshots=args.snapshots)
     except OSError as e:
         bar.close()
         print(f"wavetank: cannot write results to {out}: {e}", file=sys.stderr)
         return EXIT_INVALID
     bar.close()
     keys = ("status", "particles", "steps", "wall_time_s", "particle_steps_per_s", "dx", "c0", "dt_mean",
-            "water_level_drift_m", "mass_change_rel", "mae_a", "mae_p", "reflection_coefficient")
+            "water_level_drift_m", "mass_change_rel", "mae_a", "mae_p", "reflection_coefficient",
+            "runup_m", "runup_hunt_m", "runup_ratio", "wave_height_G1_m", "shoaling_G1_m", "boundary_pressure_noise")
+    keys = tuple(k for k in keys if k in summary)
     print(json.dumps({k: summary.get(k) for k in keys}, indent=2))
     print(f"results in {out}/ (gauges.nc, summary.json, case.yaml)")
     if summary["status"] == "diverged":

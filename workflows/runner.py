@@ -56,7 +56,7 @@ def _clean(v):
 
 
 def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], None] | None = None,
-             should_stop: Callable[[], bool] | None = None) -> dict:
+             should_stop: Callable[[], bool] | None = None, snapshots: bool = False) -> dict:
     """Run one case and write its three files into out_dir (created); returns the summary dict."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -64,9 +64,20 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     started = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0)
     wall0 = time.perf_counter()
     sim = Simulation(spec, progress=progress, should_stop=should_stop)
+    beach_rec = None
+    if spec.beach is not None or snapshots:
+        from workflows.beach_observers import attach_beach_observers
+
+        beach_rec = attach_beach_observers(sim, spec, snapshots=snapshots, out_dir=out / "snapshots")
     setup_s = time.perf_counter() - wall0
     res = sim.run()
     metrics = analyse(spec, res.times, res.eta, res.mass)
+    if beach_rec is not None:
+        from validation.beach import beach_metrics
+        from workflows.beach_observers import write_beach_outputs
+
+        metrics.update(beach_metrics(spec, beach_rec, res.times, res.eta))
+        metrics["snapshot_files"] = [str(Path(f).relative_to(out)) for f in write_beach_outputs(beach_rec, spec, out)]
     eta_ref = reference_series(spec, res.times)
     summary = {
         "case": spec.name,
