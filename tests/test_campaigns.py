@@ -93,7 +93,7 @@ def test_resolution_study_on_the_embedded_cluster(tmp_path, client):
     campaign = study_campaign("still-water", TINY_DX, TINY_SET)
     seen = []
     result = run_campaign(campaign, store_root, client=client, progress=seen.append, out_dir=out)
-    assert result.n_computed == 3 and result.n_failed == 0
+    assert result.n_computed == 3 and result.n_failed == 0, [(r["label"], r["status"], r["reason"]) for r in result.rows]
     assert seen[-1]["done"] == seen[-1]["total"] == 3
     store = Store(store_root)
     assert len(store.keys()) == 3

@@ -92,7 +92,8 @@ def test_tiny_study_on_an_external_cluster(tmp_path, external_cluster):
     store_root = tmp_path / "client-store"
     campaign = study_campaign("still-water", [0.05, 0.045, 0.04], {"duration": 0.05}, name="external")
     result = run_campaign(campaign, store_root, scheduler=address, out_dir=tmp_path / "out")
-    assert result.n_failed == 0 and result.n_computed == 3
+    reasons = [(r["label"], r["status"], r["reason"]) for r in result.rows]
+    assert result.n_failed == 0 and result.n_computed == 3, reasons
     client_store, worker_store = Store(store_root), Store(external_cluster["worker_store"])
     assert sorted(client_store.keys()) == sorted(worker_store.keys()) == sorted(r["key"] for r in result.rows)
     for key in client_store.keys():  # the gauges came back from the workers
