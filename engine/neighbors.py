@@ -56,9 +56,12 @@ def bin_particles(x, z, n, x_lo, z_lo, inv_cell, ncx, ncz, cell_id, cell_start, 
 
 @njit(parallel=True, cache=True)
 def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_start, sorted_idx,
-               x_lo, z_lo, inv_cell, ncx, ncz, rc2, exclude_self, nbr, nnb):
+               x_lo, z_lo, inv_cell, ncx, ncz, rc2, exclude_self, half, wall_kind, nbr, nnb):
     """For each query point q in [q_first, q_last): the particles j within rc with
     kind[j] != skip_kind and (keep_kind < 0 or kind[j] == keep_kind).
+
+    half: the queries are the particles themselves and each pair is listed once, in the row
+    of its lower index (j > q), wall-wall pairs left out (symmetric pair evaluation).
 
     Writes only row q. nnb[q] may exceed nbr.shape[1]: the caller then grows nbr and rebuilds.
     """
@@ -78,6 +81,8 @@ def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_s
                         continue
                     if exclude_self and j == q:
                         continue
+                    if half and (j <= q or (kind[q] == wall_kind and kind[j] == wall_kind)):
+                        continue
                     dx = xq - x[j]
                     dz = zq - z[j]
                     if dx * dx + dz * dz < rc2:
@@ -95,14 +100,14 @@ class NeighborList:
         self.nnb = np.zeros(capacity, dtype=np.int32)
 
     def build(self, qx, qz, q_first, q_last, x, z, kind, skip_kind, grid: CellGrid, sorted_idx, rc, exclude_self,
-              keep_kind: int = -1):
+              keep_kind: int = -1, half: bool = False, wall_kind: int = 1):
         if self.nbr.shape[0] < qx.shape[0]:
             self.nbr = np.zeros((qx.shape[0], self.nbr.shape[1]), dtype=np.int32)
             self.nnb = np.zeros(qx.shape[0], dtype=np.int32)
         while True:
             build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, grid.cell_start, sorted_idx,
                        grid.x_lo, grid.z_lo, 1.0 / grid.cell, grid.ncx, grid.ncz, rc * rc, exclude_self,
-                       self.nbr, self.nnb)
+                       half, wall_kind, self.nbr, self.nnb)
             most = int(self.nnb[q_first:q_last].max()) if q_last > q_first else 0
             if most <= self.nbr.shape[1]:
                 return most
@@ -117,3 +122,12 @@ def max_displacement2(first, n, x, z, x_ref, z_ref):
         d = (x[i] - x_ref[i]) ** 2 + (z[i] - z_ref[i]) ** 2
         d2 = max(d2, d)
     return d2
+
+
+def balanced_chunks(nnb: np.ndarray, n: int, nchunks: int) -> np.ndarray:
+    """Bounds of nchunks contiguous row blocks of [0, n) with about equal pair counts."""
+    cum = np.cumsum(nnb[:n], dtype=np.int64)
+    total = int(cum[-1]) if n else 0
+    targets = (np.arange(1, nchunks) * total) // nchunks
+    inner = np.searchsorted(cum, targets, side="left") + 1
+    return np.concatenate([[0], np.minimum(inner, n), [n]]).astype(np.int64)

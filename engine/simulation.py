@@ -22,7 +22,11 @@ from engine.integrators import corrector, predictor, save_state
 from engine.kernels.density_gradient import density_gradient, volumes
 from engine.kernels.forces import DEAD, FLUID, WALL, fluid_rates
 from engine.kernels.ghosts import update_ghosts
-from engine.neighbors import CellGrid, NeighborList, bin_particles, max_displacement2
+import numba
+
+from engine.kernels.density_gradient import N_GRAD_COMPONENTS
+from engine.kernels.forces import N_RATE_COMPONENTS
+from engine.neighbors import CellGrid, NeighborList, balanced_chunks, bin_particles, max_displacement2
 from engine.scene import Scene, build_scene
 from engine.scene.walls import count_behind_walls
 
@@ -160,9 +164,12 @@ class Simulation:
         self.r_list = sc.rc + self.skin
         self.grid = CellGrid(*sc.bounds, cell=self.r_list)
         width = int(math.pi * (self.r_list / sc.dx) ** 2 * 1.3) + 16
-        self.nlist = NeighborList(self.P.capacity, width)
-        self.pair_fv = np.zeros(self.nlist.nbr.shape)
+        self.nlist = NeighborList(self.P.capacity, width // 2 + 8)  # a half list: each pair once
+        self.pair_f = np.zeros(self.nlist.nbr.shape)
         self.mlist = NeighborList(max(sc.ng, 1), width)
+        self.bounds = np.array([0, self.P.n], dtype=np.int64)
+        self.grad_buf = np.zeros((1, N_GRAD_COMPONENTS, 1))
+        self.rate_buf = np.zeros((1, N_RATE_COMPONENTS, 1))
         self.rebuild_needed = True
         self.rebuilds = 0
         num = spec.numerics
@@ -226,10 +233,15 @@ class Simulation:
         self._bin()
         if P.capacity > self.nlist.nbr.shape[0]:
             self.nlist = NeighborList(P.capacity, self.nlist.nbr.shape[1])
-        self.nlist.build(P.x, P.z, P.ng, P.n, P.x, P.z, P.kind, DEAD, self.grid, P.sorted_idx,
-                         self.r_list, True)
-        if self.pair_fv.shape != self.nlist.nbr.shape:
-            self.pair_fv = np.zeros(self.nlist.nbr.shape)
+        self.nlist.build(P.x, P.z, 0, P.n, P.x, P.z, P.kind, DEAD, self.grid, P.sorted_idx,
+                         self.r_list, True, half=True, wall_kind=WALL)
+        if self.pair_f.shape != self.nlist.nbr.shape:
+            self.pair_f = np.zeros(self.nlist.nbr.shape)
+        nch = numba.get_num_threads()
+        self.bounds = balanced_chunks(self.nlist.nnb, P.n, nch)
+        if self.grad_buf.shape[0] != nch or self.grad_buf.shape[2] < P.capacity:
+            self.grad_buf = np.zeros((nch, N_GRAD_COMPONENTS, P.capacity))
+            self.rate_buf = np.zeros((nch, N_RATE_COMPONENTS, P.capacity))
         sc = self.scene
         if sc.ng:
             self.mlist.build(sc.xm, sc.zm, 0, sc.ng, P.x, P.z, P.kind, WALL, self.grid, P.sorted_idx,
@@ -250,11 +262,11 @@ class Simulation:
                           self.gravity, False)
         t1 = time.perf_counter()
         volumes(P.n, P.m, P.rho, P.vol)
-        density_gradient(P.ng, P.n, P.x, P.z, P.rho, P.vol, self.nlist.nbr, self.nlist.nnb, self.h,
-                         self.kernel, P.gradx, P.gradz, self.pair_fv)
+        density_gradient(P.ng, P.n, self.bounds, P.x, P.z, P.rho, P.vol, self.nlist.nbr, self.nlist.nnb,
+                         self.h, self.kernel, self.grad_buf, self.pair_f, P.gradx, P.gradz)
         t2 = time.perf_counter()
-        fluid_rates(P.ng, P.n, P.x, P.z, P.u, P.w, P.rho, P.p, P.kind, P.gradx, P.gradz,
-                    self.nlist.nbr, self.nlist.nnb, self.pair_fv, self.h, self.c0, self.rho0,
+        fluid_rates(P.ng, P.n, self.bounds, P.x, P.z, P.u, P.w, P.rho, P.p, P.vol, P.kind, P.gradx, P.gradz,
+                    self.nlist.nbr, self.nlist.nnb, self.pair_f, self.rate_buf, self.h, self.c0, self.rho0,
                     self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho)
         t3 = time.perf_counter()
         self.timings["walls"] += t1 - t0

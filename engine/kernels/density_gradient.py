@@ -1,8 +1,12 @@
 """Renormalised density gradient <grad rho>^L (Antuono et al. 2012), for the delta-SPH term.
 
 L_i = [sum_j (r_j - r_i) (x) grad_i W_ij V_j]^-1 and <grad rho>_i = L_i sum_j (rho_j - rho_i) grad_i W_ij V_j.
-The pass also stores F_ij V_j for every listed pair (grad_i W_ij V_j = F_ij V_j r_ij), which the
-force pass of the same evaluation reuses instead of evaluating the kernel again.
+
+Pairs are visited once (a half list: j > i in row i) and each pair adds to both ends.
+Threads own contiguous row blocks and accumulate into their own buffer rows
+(buf[c]), merged afterwards: no two threads write the same memory. The pass also
+stores the kernel factor F_ij (grad_i W_ij = F_ij r_ij, symmetric in i, j) for
+every listed pair; the force pass of the same evaluation reuses it.
 """
 
 from numba import njit, prange
@@ -13,6 +17,7 @@ from engine.kernels.smoothing import kernel_f
 # neighbours) its inverse amplifies noise: there we fall back to L = I. A full
 # support gives det(M) = 1; at a flat free surface it is about 0.5.
 DET_MIN = 0.25
+N_GRAD_COMPONENTS = 5  # m00, m01, m11, gx, gz
 
 
 @njit(parallel=True, cache=True)
@@ -22,26 +27,62 @@ def volumes(n, m, rho, vol):
 
 
 @njit(parallel=True, cache=True)
-def density_gradient(first, n, x, z, rho, vol, nbr, nnb, h, kernel, gradx, gradz, pair_fv):
+def _gradient_pairs(n, bounds, x, z, rho, vol, nbr, nnb, h, kernel, buf, pair_f):
+    for c in prange(bounds.size - 1):
+        b = buf[c]
+        for comp in range(N_GRAD_COMPONENTS):
+            for i in range(n):
+                b[comp, i] = 0.0
+        for i in range(bounds[c], bounds[c + 1]):
+            xi = x[i]
+            zi = z[i]
+            rhoi = rho[i]
+            vi = vol[i]
+            m00 = m01 = m11 = gx = gz = 0.0
+            for k in range(nnb[i]):
+                j = nbr[i, k]
+                dx = xi - x[j]
+                dz = zi - z[j]
+                f = kernel_f(dx * dx + dz * dz, h, kernel)
+                pair_f[i, k] = f
+                if f == 0.0:
+                    continue
+                qxx = dx * dx
+                qxz = dx * dz
+                qzz = dz * dz
+                drho = rho[j] - rhoi
+                fj = f * vol[j]
+                fi = f * vi
+                # (r_j - r_i) (x) grad_i W = -F r_ij (x) r_ij, the same for both ends
+                m00 -= fj * qxx
+                m01 -= fj * qxz
+                m11 -= fj * qzz
+                gx += drho * fj * dx
+                gz += drho * fj * dz
+                b[0, j] -= fi * qxx
+                b[1, j] -= fi * qxz
+                b[2, j] -= fi * qzz
+                # (rho_i - rho_j) F r_ji V_i = (rho_j - rho_i) F r_ij V_i
+                b[3, j] += drho * fi * dx
+                b[4, j] += drho * fi * dz
+            b[0, i] += m00
+            b[1, i] += m01
+            b[2, i] += m11
+            b[3, i] += gx
+            b[4, i] += gz
+
+
+@njit(parallel=True, cache=True)
+def _gradient_finish(first, n, buf, gradx, gradz):
+    nch = buf.shape[0]
     for i in prange(first, n):
-        m00 = m01 = m11 = 0.0
-        gx = gz = 0.0
-        xi = x[i]
-        zi = z[i]
-        rhoi = rho[i]
-        for k in range(nnb[i]):
-            j = nbr[i, k]
-            dx = xi - x[j]
-            dz = zi - z[j]
-            fv = kernel_f(dx * dx + dz * dz, h, kernel) * vol[j]
-            pair_fv[i, k] = fv
-            # grad_i W = F r_ij ; (r_j - r_i) (x) grad_i W = -F r_ij (x) r_ij
-            m00 -= fv * dx * dx
-            m01 -= fv * dx * dz
-            m11 -= fv * dz * dz
-            drho = rho[j] - rhoi
-            gx += drho * fv * dx
-            gz += drho * fv * dz
+        m00 = m01 = m11 = gx = gz = 0.0
+        for c in range(nch):
+            m00 += buf[c, 0, i]
+            m01 += buf[c, 1, i]
+            m11 += buf[c, 2, i]
+            gx += buf[c, 3, i]
+            gz += buf[c, 4, i]
         det = m00 * m11 - m01 * m01
         if det > DET_MIN:
             gradx[i] = (m11 * gx - m01 * gz) / det
@@ -49,3 +90,9 @@ def density_gradient(first, n, x, z, rho, vol, nbr, nnb, h, kernel, gradx, gradz
         else:
             gradx[i] = gx
             gradz[i] = gz
+
+
+def density_gradient(first, n, bounds, x, z, rho, vol, nbr, nnb, h, kernel, buf, pair_f, gradx, gradz):
+    """<grad rho>^L of particles [first, n) from a half list over [0, n); fills pair_f."""
+    _gradient_pairs(n, bounds, x, z, rho, vol, nbr, nnb, h, kernel, buf, pair_f)
+    _gradient_finish(first, n, buf, gradx, gradz)

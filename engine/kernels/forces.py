@@ -2,8 +2,11 @@
 
 du/dt = -(1/rho_i) sum (P_j + P_i) grad W V_j + alpha h c0 (rho0/rho_i) sum pi_ij grad W V_j + g
 drho/dt = -rho_i sum (u_j - u_i).grad W V_j + delta h c0 sum psi_ij.grad W V_j
-Ghost neighbours take <grad rho>_j := <grad rho>_i (their density is the mirror's,
-extrapolated hydrostatically, so the linear part cancels as it should).
+
+A half list visits each pair once; both ends get their share (the same scheme of
+per-thread buffers as engine/kernels/density_gradient.py). A wall ghost g takes
+<grad rho>_g := <grad rho>_j of its fluid partner: its density is the mirror's,
+extrapolated hydrostatically, so the linear part cancels as it should.
 """
 
 from numba import njit, prange
@@ -12,57 +15,96 @@ FLUID = 0
 WALL = 1
 OPEN = 2
 DEAD = -1  # a deleted particle awaiting compaction at the next list rebuild
+N_RATE_COMPONENTS = 6  # pressure x, z; viscous x, z; continuity; diffusion
 
 
 @njit(parallel=True, cache=True)
-def fluid_rates(first, n, x, z, u, w, rho, p, kind, gradx, gradz, nbr, nnb, pair_fv,
-                h, c0, rho0, alpha, delta, gravity, ax, az, drho):
-    """pair_fv[i, k] = F_ij V_j from the density-gradient pass of the same evaluation."""
+def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf):
+    eps = 0.01 * h * h
+    for c in prange(bounds.size - 1):
+        b = buf[c]
+        for comp in range(N_RATE_COMPONENTS):
+            for i in range(n):
+                b[comp, i] = 0.0
+        for i in range(bounds[c], bounds[c + 1]):
+            xi = x[i]
+            zi = z[i]
+            ui = u[i]
+            wi = w[i]
+            rhoi = rho[i]
+            pi = p[i]
+            vi = vol[i]
+            wall_i = kind[i] == WALL
+            gxi = gradx[i]
+            gzi = gradz[i]
+            fpx = fpz = fvx = fvz = cont = diff = 0.0
+            for k in range(nnb[i]):
+                f = pair_f[i, k]
+                if f == 0.0:
+                    continue
+                j = nbr[i, k]
+                dx = xi - x[j]
+                dz = zi - z[j]
+                r2 = dx * dx + dz * dz
+                udotr = (ui - u[j]) * dx + (wi - w[j]) * dz
+                psum = pi + p[j]
+                pij = udotr / (r2 + eps)
+                if wall_i:
+                    sgr = 2.0 * (gradx[j] * dx + gradz[j] * dz)
+                elif kind[j] == WALL:
+                    sgr = 2.0 * (gxi * dx + gzi * dz)
+                else:
+                    sgr = (gxi + gradx[j]) * dx + (gzi + gradz[j]) * dz
+                drho2 = 2.0 * (rhoi - rho[j])
+                fj = f * vol[j]
+                fi = f * vi
+                fpx += psum * fj * dx
+                fpz += psum * fj * dz
+                fvx += pij * fj * dx
+                fvz += pij * fj * dz
+                cont += udotr * fj
+                diff += fj * (drho2 - sgr)
+                b[0, j] -= psum * fi * dx
+                b[1, j] -= psum * fi * dz
+                b[2, j] -= pij * fi * dx
+                b[3, j] -= pij * fi * dz
+                b[4, j] += udotr * fi
+                b[5, j] += fi * (sgr - drho2)
+            b[0, i] += fpx
+            b[1, i] += fpz
+            b[2, i] += fvx
+            b[3, i] += fvz
+            b[4, i] += cont
+            b[5, i] += diff
+
+
+@njit(parallel=True, cache=True)
+def _rate_finish(first, n, kind, rho, buf, h, c0, rho0, alpha, delta, gravity, ax, az, drho):
     visc_c = alpha * h * c0 * rho0
     diff_c = delta * h * c0
-    eps = 0.01 * h * h
+    nch = buf.shape[0]
     for i in prange(first, n):
         if kind[i] != FLUID:
             ax[i] = 0.0
             az[i] = 0.0
             drho[i] = 0.0
             continue
-        xi = x[i]
-        zi = z[i]
-        ui = u[i]
-        wi = w[i]
-        rhoi = rho[i]
-        pi = p[i]
-        gxi = gradx[i]
-        gzi = gradz[i]
-        fpx = fpz = 0.0
-        fvx = fvz = 0.0
-        cont = 0.0
-        diff = 0.0
-        for k in range(nnb[i]):
-            j = nbr[i, k]
-            dx = xi - x[j]
-            dz = zi - z[j]
-            r2 = dx * dx + dz * dz
-            fv = pair_fv[i, k]
-            du = ui - u[j]
-            dw = wi - w[j]
-            udotr = du * dx + dw * dz
-            pp = (pi + p[j]) * fv
-            fpx += pp * dx
-            fpz += pp * dz
-            pij = udotr / (r2 + eps) * fv
-            fvx += pij * dx
-            fvz += pij * dz
-            cont += udotr * fv
-            if kind[j] == WALL:
-                sgx = gxi + gxi
-                sgz = gzi + gzi
-            else:
-                sgx = gxi + gradx[j]
-                sgz = gzi + gradz[j]
-            diff += fv * (2.0 * (rhoi - rho[j]) - (sgx * dx + sgz * dz))
-        inv_rho = 1.0 / rhoi
+        fpx = fpz = fvx = fvz = cont = diff = 0.0
+        for c in range(nch):
+            fpx += buf[c, 0, i]
+            fpz += buf[c, 1, i]
+            fvx += buf[c, 2, i]
+            fvz += buf[c, 3, i]
+            cont += buf[c, 4, i]
+            diff += buf[c, 5, i]
+        inv_rho = 1.0 / rho[i]
         ax[i] = (-fpx + visc_c * fvx) * inv_rho
         az[i] = (-fpz + visc_c * fvz) * inv_rho - gravity
-        drho[i] = rhoi * cont + diff_c * diff
+        drho[i] = rho[i] * cont + diff_c * diff
+
+
+def fluid_rates(first, n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, buf,
+                h, c0, rho0, alpha, delta, gravity, ax, az, drho):
+    """Rates of fluid particles [first, n) from the half list and pair_f of density_gradient."""
+    _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf)
+    _rate_finish(first, n, kind, rho, buf, h, c0, rho0, alpha, delta, gravity, ax, az, drho)

@@ -4,11 +4,13 @@ Fluid values at the mirror point r_m come from a first-order MLS interpolation o
 the fluid (and open) particles around it; then
     P_g = P_m + rho_m g.(r_g - r_m),   u_g = u_m - 2 (u_m.n) n  (free slip),
     rho_g from the equation of state.
+One pass per ghost accumulates the moment matrix and the moments of P, u, w together:
+f_m = e0^T A^-1 sum_j q_j W_j V_j f_j, so the kernel is evaluated once per pair.
 """
 
 from numba import njit, prange
 
-from engine.kernels.mls import linear_mls_weights
+from engine.kernels.mls import _LINEAR_DET_MIN, _MIN_SUPPORT
 from engine.kernels.smoothing import kernel_w
 
 
@@ -17,21 +19,53 @@ def update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, 
                   h, kernel, rho0, c0, gravity, no_slip):
     """Overwrite p, rho, u, w of ghosts [0, ng) from their mirror points. Writes only row g."""
     inv_c2 = 1.0 / (c0 * c0)
+    inv_h = 1.0 / h
     for g in prange(ng):
-        cnt = mnnb[g]
-        b0, b1, b2 = linear_mls_weights(xm[g], zm[g], mnbr[g], cnt, x, z, rho, m, h, kernel)
-        pm = 0.0
-        um = 0.0
-        wm = 0.0
-        for k in range(cnt):
+        a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+        p0 = p1 = p2 = u0 = u1 = u2 = w0 = w1 = w2 = 0.0
+        x0 = xm[g]
+        z0 = zm[g]
+        for k in range(mnnb[g]):
             j = mnbr[g, k]
-            dxj = x[j] - xm[g]
-            dzj = z[j] - zm[g]
-            wv = kernel_w(dxj * dxj + dzj * dzj, h, kernel) * m[j] / rho[j]
-            c = (b0 + b1 * dxj / h + b2 * dzj / h) * wv
-            pm += c * p[j]
-            um += c * u[j]
-            wm += c * w[j]
+            ddx = x[j] - x0
+            ddz = z[j] - z0
+            wv = kernel_w(ddx * ddx + ddz * ddz, h, kernel) * m[j] / rho[j]
+            if wv == 0.0:
+                continue
+            qx = ddx * inv_h
+            qz = ddz * inv_h
+            a00 += wv
+            a01 += wv * qx
+            a02 += wv * qz
+            a11 += wv * qx * qx
+            a12 += wv * qx * qz
+            a22 += wv * qz * qz
+            pj = p[j] * wv
+            uj = u[j] * wv
+            wj = w[j] * wv
+            p0 += pj
+            p1 += pj * qx
+            p2 += pj * qz
+            u0 += uj
+            u1 += uj * qx
+            u2 += uj * qz
+            w0 += wj
+            w1 += wj * qx
+            w2 += wj * qz
+        if a00 < _MIN_SUPPORT:
+            b0 = b1 = b2 = 0.0  # no fluid at the mirror point (above the water): zero fields
+        else:
+            c00 = a11 * a22 - a12 * a12
+            c01 = -(a01 * a22 - a12 * a02)
+            c02 = a01 * a12 - a11 * a02
+            det = a00 * c00 + a01 * c01 + a02 * c02
+            if abs(det) < _LINEAR_DET_MIN * a00 * a00 * a00:
+                b0, b1, b2 = 1.0 / a00, 0.0, 0.0  # Shepard: too few or one-sided neighbours
+            else:
+                b0, b1, b2 = c00 / det, c01 / det, c02 / det
+        pm = b0 * p0 + b1 * p1 + b2 * p2
+        um = b0 * u0 + b1 * u1 + b2 * u2
+        wm = b0 * w0 + b1 * w1 + b2 * w2
         rhom = rho0 + pm * inv_c2
         pg = pm - rhom * gravity * (zg[g] - zm[g])  # g = (0, -gravity)
         p[g] = pg

@@ -1,0 +1,225 @@
+"""Checkpoints of a running `Simulation`: everything needed to resume it exactly, as plain arrays.
+
+    state = state_dict(sim)          # dict[str, np.ndarray | int | float | bool | str]
+    ...                              # the caller writes it (workflows/checkpoints.py: atomic .npz)
+    sim2 = Simulation(spec)          # a fresh simulation of the same case, same observers
+    load_state(sim2, state)
+    sim2.run()                       # continues from state["t"] to the case's duration
+
+Pure: no file I/O here. Every value is a NumPy array or a Python scalar, so `np.savez` stores a state as is.
+
+"Exactly" means bit for bit: the resumed run takes the same steps with the same operands as the uninterrupted
+one, so its gauges agree to the last digit (tests/test_checkpoint.py). That needs more than the particle
+fields: the Verlet lists are rebuilt only when some particle has moved skin/2, so between rebuilds the
+lists (and the cell binning that gauges and open-zone nodes search) are those of an earlier time, and the
+order of neighbours fixes the order of every floating-point sum. A state therefore also holds
+the neighbour lists (`nlist`, `mlist`), the cell binning and the rebuild flag. Scratch arrays (rates,
+predictor copies, pair caches) are stored with the particle fields, being cheap and harmless.
+
+Schedules: the sampler's and each observer's next time are restored by name. An observer shortens steps to
+land on its times, so a state saved with an observer the fresh simulation lacks would not resume exactly:
+`load_state` refuses it (ValueError). Checkpointers (`Checkpointer`, `Simulation.add_checkpointer`) never
+shorten a step and are realigned to the first multiple of their interval after the state's time.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+FORMAT_VERSION = 1
+SAMPLE_KEYS = ("t", "eta", "p", "mass", "n", "umax")
+
+
+class Checkpointer:
+    """Calls fn(sim) at the first step end at or after each multiple of interval_s (never at t = 0).
+
+    Unlike an observer it does not shorten the step to land on its time: a run with a checkpointer takes
+    exactly the steps of the same run without one, so checkpointing changes no result.
+    """
+
+    def __init__(self, interval_s: float, fn: Callable, t: float = 0.0):
+        if not (interval_s > 0 and math.isfinite(interval_s)):
+            raise ValueError(f"checkpoint interval must be a positive number of seconds, got {interval_s!r}")
+        self.interval = float(interval_s)
+        self.fn = fn
+        self.realign(t)
+
+    def realign(self, t: float) -> None:
+        """Next time: the first multiple of the interval strictly after t."""
+        self.next_time = (math.floor(t / self.interval + 1e-9) + 1) * self.interval
+
+    def maybe_run(self, sim) -> bool:
+        if sim.t < self.next_time - 1e-9 * self.interval:
+            return False
+        self.fn(sim)
+        self.realign(sim.t)
+        return True
+
+
+def _rows(a: np.ndarray, n: int) -> np.ndarray:
+    return np.array(a[:n], copy=True)
+
+
+def state_dict(sim) -> dict:
+    """A copy of everything `load_state` needs to continue `sim` exactly (see the module docstring)."""
+    from engine.simulation import PARTICLE_FIELDS
+
+    P = sim.P
+    n, ng = int(P.n), int(P.ng)
+    st: dict = {
+        "format": FORMAT_VERSION,
+        "case": sim.spec.model_dump_json(),
+        "t": float(sim.t),
+        "steps": int(sim.steps),
+        "n": n,
+        "ng": ng,
+        "n_initial": int(sim.n_initial),
+        "rebuild_needed": bool(sim.rebuild_needed),
+        "rebuilds": int(sim.rebuilds),
+        "umax": float(sim._umax),
+        "amax": float(sim._amax),
+        "dt_sum": float(sim.dt_sum),
+        "n_sum": float(sim.n_sum),
+        "wall_time_s": float(sim.elapsed_wall_s()),
+    }
+    for name in PARTICLE_FIELDS:
+        st[f"p.{name}"] = _rows(getattr(P, name), n)
+    # the cell binning of the last bin_particles call (a list rebuild or a gauge sample)
+    g = sim.grid
+    nbin = int(g.cell_start[-1])
+    st["bin.cell_start"] = g.cell_start.copy()
+    st["bin.sorted_idx"] = _rows(P.sorted_idx, nbin)
+    st["nlist.nbr"] = _rows(sim.nlist.nbr, n)
+    st["nlist.nnb"] = _rows(sim.nlist.nnb, n)
+    st["mlist.nbr"] = _rows(sim.mlist.nbr, ng)
+    st["mlist.nnb"] = _rows(sim.mlist.nnb, ng)
+    # schedules and the samples so far
+    st["sampler.next_time"] = float(sim.sampler.next_time)
+    s = sim._samples
+    k = len(s["t"])
+    st["samples.t"] = np.array(s["t"], dtype=np.float64)
+    st["samples.eta"] = np.array(s["eta"], dtype=np.float64).reshape(k, sim.gauge_x.size)
+    st["samples.p"] = np.array(s["p"], dtype=np.float64).reshape(k, sim.probe_x.size)
+    st["samples.mass"] = np.array(s["mass"], dtype=np.float64)
+    st["samples.n"] = np.array(s["n"], dtype=np.int64)
+    st["samples.umax"] = np.array(s["umax"], dtype=np.float64)
+    st["observers"] = np.array(sorted(sim.observers), dtype=str)
+    for name, (sched, _) in sim.observers.items():
+        st[f"observer.{name}.next_time"] = float(sched.next_time)
+    st["timings"] = np.array(sorted(sim.timings), dtype=str)
+    for name, v in sim.timings.items():
+        st[f"timing.{name}"] = float(v)
+    for name, v in sim.physics_guard.state_dict().items():
+        st[f"guard.{name}"] = v
+    b = sim.boundary
+    if b is not None:
+        for name in BOUNDARY_COUNTERS:
+            st[f"boundary.{name}"] = int(getattr(b, name))
+    return st
+
+
+BOUNDARY_COUNTERS = ("created", "deleted", "layers_added", "layers_removed", "node_fallbacks")
+
+
+def _scalar(v):
+    """A Python scalar from a scalar or a 0-d array (as np.load gives them back)."""
+    return np.asarray(v).item()
+
+
+def check_compatible(sim, state: dict) -> None:
+    """ValueError when state cannot continue sim (another case, format or observer set)."""
+    fmt = int(_scalar(state["format"]))
+    if fmt != FORMAT_VERSION:
+        raise ValueError(f"checkpoint format {fmt} is not {FORMAT_VERSION}")
+    if str(_scalar(state["case"])) != sim.spec.model_dump_json():
+        raise ValueError("checkpoint is of another case (its resolved spec differs)")
+    if int(_scalar(state["ng"])) != sim.P.ng:
+        raise ValueError(f"checkpoint has {int(_scalar(state['ng']))} ghost particles, the scene {sim.P.ng}")
+    saved = {str(x) for x in np.atleast_1d(state["observers"])} if np.size(state["observers"]) else set()
+    missing = saved - set(sim.observers)
+    if missing:
+        raise ValueError(f"checkpoint was taken with observer(s) {sorted(missing)} that this simulation lacks; "
+                         "their schedules shortened steps, so it would not resume exactly")
+
+
+def load_state(sim, state: dict) -> None:
+    """Put a state from `state_dict` into a fresh simulation of the same case; `sim.run()` then continues.
+
+    Raises ValueError (see `check_compatible`) and changes nothing when the state does not fit."""
+    from engine.neighbors import NeighborList
+    from engine.simulation import PARTICLE_FIELDS
+
+    check_compatible(sim, state)
+    P = sim.P
+    n = int(_scalar(state["n"]))
+    if P.reserve(n):
+        pass
+    for name in PARTICLE_FIELDS:
+        arr = getattr(P, name)
+        src = np.asarray(state[f"p.{name}"])
+        arr[:n] = src
+        if name == "kind":
+            arr[n:] = -1
+        else:
+            arr[n:] = 0
+    P.n = n
+    sim.n_initial = int(_scalar(state["n_initial"]))
+    # binning
+    g = sim.grid
+    cell_start = np.asarray(state["bin.cell_start"])
+    if cell_start.shape != g.cell_start.shape:
+        raise ValueError("checkpoint cell grid does not match the scene's")
+    g.cell_start[:] = cell_start
+    sorted_idx = np.asarray(state["bin.sorted_idx"])
+    P.sorted_idx[:] = 0
+    P.sorted_idx[: sorted_idx.size] = sorted_idx
+    # neighbour lists, at their saved widths, with room for the particle capacity
+    nbr = np.asarray(state["nlist.nbr"])
+    sim.nlist = NeighborList(P.capacity, nbr.shape[1])
+    sim.nlist.nbr[:n] = nbr
+    sim.nlist.nnb[:n] = np.asarray(state["nlist.nnb"])
+    sim.pair_fv = np.zeros(sim.nlist.nbr.shape)
+    mnbr = np.asarray(state["mlist.nbr"])
+    sim.mlist = NeighborList(max(P.ng, 1), mnbr.shape[1])
+    sim.mlist.nbr[: P.ng] = mnbr
+    sim.mlist.nnb[: P.ng] = np.asarray(state["mlist.nnb"])
+    # scalars
+    sim.t = float(_scalar(state["t"]))
+    sim.steps = int(_scalar(state["steps"]))
+    sim.rebuild_needed = bool(_scalar(state["rebuild_needed"]))
+    sim.rebuilds = int(_scalar(state["rebuilds"]))
+    sim._umax = float(_scalar(state["umax"]))
+    sim._amax = float(_scalar(state["amax"]))
+    sim.dt_sum = float(_scalar(state["dt_sum"]))
+    sim.n_sum = float(_scalar(state["n_sum"]))
+    sim.wall_before_s = float(_scalar(state["wall_time_s"]))
+    # schedules and samples
+    sim.sampler.next_time = float(_scalar(state["sampler.next_time"]))
+    k = np.asarray(state["samples.t"]).size
+    s = sim._samples
+    s["t"] = [float(v) for v in np.asarray(state["samples.t"])]
+    s["eta"] = [row.copy() for row in np.asarray(state["samples.eta"]).reshape(k, sim.gauge_x.size)]
+    s["p"] = [row.copy() for row in np.asarray(state["samples.p"]).reshape(k, sim.probe_x.size)]
+    s["mass"] = [float(v) for v in np.asarray(state["samples.mass"])]
+    s["n"] = [int(v) for v in np.asarray(state["samples.n"])]
+    s["umax"] = [float(v) for v in np.asarray(state["samples.umax"])]
+    for name, (sched, _) in sim.observers.items():
+        key = f"observer.{name}.next_time"
+        if key in state:
+            sched.next_time = float(_scalar(state[key]))
+        else:  # an observer new to this session starts now, on its own grid of times
+            sched.next_time = math.ceil(sim.t / sched.interval - 1e-9) * sched.interval
+    for ckpt in sim.checkpointers.values():
+        ckpt.realign(sim.t)
+    for name in sim.timings:
+        key = f"timing.{name}"
+        if key in state:
+            sim.timings[name] = float(_scalar(state[key]))
+    sim.physics_guard.load_state({k[len("guard."):]: v for k, v in state.items() if k.startswith("guard.")})
+    b = sim.boundary
+    if b is not None:
+        for name in BOUNDARY_COUNTERS:
+            setattr(b, name, int(_scalar(state[f"boundary.{name}"])))

@@ -1,0 +1,67 @@
+"""The open relaxation boundary on a coarse, short paper-stokes run (CI-sized).
+
+Tolerances are for dx0 = 0.04 m (H/dx0 = 2.5, the coarsest level of a study): the
+full-resolution figures are in docs/validation.md.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from engine.boundary.relaxation import blend_factor
+from engine.case import layout
+from engine.cases import builtin_spec
+from engine.simulation import Simulation
+from engine.waves.stokes import wavelength
+from validation.analysis import analyse
+
+
+@pytest.fixture(scope="module")
+def coarse_run():
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 8.0})
+    sim = Simulation(spec)
+    res = sim.run()
+    return spec, sim, res, analyse(spec, res.times, res.eta, res.mass)
+
+
+def test_blend_factor_is_one_at_fluid_edge_and_zero_at_open_zone():
+    assert blend_factor(0.0, 3.5) == 1.0
+    assert blend_factor(1.0, 3.5) == 0.0
+    chis = np.linspace(0, 1, 51)
+    vals = np.array([blend_factor(c, 3.5) for c in chis])
+    assert np.all(np.diff(vals) <= 0)
+    # the paper's function at chi = 0.5: 1 - (exp(0.5^3.5) - 1)/(e - 1)
+    assert blend_factor(0.5, 3.5) == pytest.approx(1 - (math.exp(0.5**3.5) - 1) / (math.e - 1), rel=1e-12)
+
+
+def test_auto_tank_length_is_two_relaxation_zones_and_one_wavelength():
+    spec = builtin_spec("paper-stokes", {"tank.length": None, "gauges": [{"name": "c", "x": 3.0}]})
+    lay = layout(spec)
+    L = wavelength(1.2, 0.5)
+    assert lay.length == pytest.approx(3 * L, rel=1e-9)
+    assert (lay.fluid_x0, lay.fluid_x1) == pytest.approx((L, 2 * L))
+
+
+def test_wave_height_at_gauge_matches_theory(coarse_run):
+    spec, sim, res, m = coarse_run
+    assert res.status == "completed", res.reason
+    assert m["wave_height_m"] == pytest.approx(spec.wave.height, rel=0.10)
+    assert m["mae_a"] < 0.08
+    assert m["mae_p"] < 0.05
+    assert m["n_extrema"] >= 4
+
+
+def test_particle_count_stays_bounded_with_creation_and_deletion(coarse_run):
+    spec, sim, res, m = coarse_run
+    n0 = res.n_particles[0]
+    assert np.all(np.abs(res.n_particles - n0) < 0.03 * n0)
+    rep = res.extra
+    assert rep["created"] > 0 and rep["deleted"] > 0
+    assert abs(rep["created"] - rep["deleted"]) < 0.5 * max(rep["created"], rep["deleted"]) + 50
+
+
+def test_water_level_and_mass_drift_bounded(coarse_run):
+    spec, sim, res, m = coarse_run
+    assert abs(m["water_level_drift_m"]) < 0.05 * spec.wave.height
+    assert abs(m["mass_change_rel"]) < 0.02
