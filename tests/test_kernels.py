@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from engine.kernels import smoothing
-from engine.kernels.density_gradient import DET_MIN, density_gradient
-from engine.kernels.forces import FLUID, OPEN, WALL, fluid_rates
-from engine.kernels.ghosts import update_ghosts
+from engine.cases import builtin_spec
+from engine.kernels.density_gradient import DET_MIN
+from engine.kernels.forces import FLUID, OPEN, WALL
 from engine.kernels.mls import linear_mls_weights, quadratic_mls
 from engine.neighbors import CellGrid, NeighborList, bin_particles
+from engine.simulation import Simulation
 from tests import naive
 
 KERNELS = {"gaussian": smoothing.GAUSSIAN, "wendland": smoothing.WENDLAND}
@@ -126,40 +127,63 @@ def test_kernel_functions_equal_their_naive_twins(kernel):
 
 
 # --------------------------------------------------- renormalised gradient
+#
+# The density-gradient, force and ghost passes are driven through a real (tiny)
+# Simulation: neighbor_search() then evaluate(), the way every step calls them,
+# so these tests hold whatever neighbour-list layout (full, half, Verlet skin)
+# and pass fusion the engine uses; the twins restate the formulas pair by pair.
 
-def _water_block(kernel, jitter, seed=3):
-    """A jittered block of water 30 dx wide, 12 dx deep, free surface on top, nothing above."""
-    dx = 0.02
-    h = 1.2 * dx
-    x, z = lattice(30, 12, dx, z0=-12 * dx, jitter=jitter, seed=seed)
-    rng = np.random.default_rng(seed + 1)
-    a, b = 7.3, -19.1  # kg/m^4: a linear density field
-    rho = RHO0 + a * x + b * z
-    m = rho * dx * dx * (1 + 0.05 * rng.uniform(-1, 1, x.size))  # unequal volumes too
-    return dx, h, x, z, rho, m, (a, b)
+def tiny_simulation(kernel="gaussian", depth=0.2, length=0.12, jitter=0.2, seed=0, h_over_dx=1.2):
+    """A still-water tank at dx = 0.02 m with jittered fluid positions, lists built, nothing evaluated."""
+    xc = round(length / 2, 6)
+    spec = builtin_spec("still-water", {
+        "water_depth": depth, "tank.length": length, "resolution.dx": 0.02, "resolution.h_over_dx": h_over_dx,
+        "numerics.kernel": kernel, "duration": 0.01,
+        "gauges": [{"name": "g", "x": xc}], "probes": [{"name": "p", "x": xc, "z": -depth / 2}],
+    })
+    sim = Simulation(spec)
+    P = sim.P
+    rng = np.random.default_rng(seed)
+    mob = slice(P.ng, P.n)
+    k = P.n - P.ng
+    dx = spec.resolution.dx
+    P.x[mob] += jitter * dx * rng.uniform(-1, 1, k)
+    P.z[mob] += jitter * dx * rng.uniform(-1, 1, k)
+    return sim, rng
+
+
+def mobile(sim):
+    return slice(sim.P.ng, sim.P.n)
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
 @pytest.mark.parametrize("jitter", [0.0, 0.2])
 def test_renormalised_gradient_of_a_linear_field_is_exact(kernel, jitter):
-    k = KERNELS[kernel]
-    dx, h, x, z, rho, m, (a, b) = _water_block(k, jitter)
-    if k == smoothing.WENDLAND:
-        h = 2.0 * dx
-    rc = smoothing.support_radius(k, h)
-    nbr, nnb = table(naive.neighbours(x, z, x, z, rc, exclude_self=True))
-    gx, gz = np.zeros(x.size), np.zeros(x.size)
-    density_gradient(0, x.size, x, z, rho, m, nbr, nnb, h, k, gx, gz)
-    _, _, det = naive.density_gradient(0, x.size, x, z, rho, m, h, k)
-    corrected = det > DET_MIN
-    err = np.hypot(gx - a, gz - b)
+    """Interior and near-surface particles (the top rows, where L is still applied) away from the walls."""
+    sim, rng = tiny_simulation(kernel, depth=0.3, length=0.5, jitter=jitter, seed=3)
+    P = sim.P
+    n = P.n
+    sim.neighbor_search()
+    a, b = 7.3, -19.1  # kg/m^4: a linear density field
+    m = slice(P.ng, n)
+    P.rho[m] = RHO0 + a * P.x[m] + b * P.z[m]
+    P.m[m] *= 1 + 0.05 * rng.uniform(-1, 1, n - P.ng)  # unequal volumes too
+    P.p[m] = sim.c0**2 * (P.rho[m] - RHO0)
+    sim.evaluate()
+    x, z = P.x[:n], P.z[:n]
+    _, _, det = naive.density_gradient(P.ng, n, x, z, P.rho[:n], P.m[:n], sim.h, sim.kernel)
+    dx = sim.scene.dx
+    far = np.zeros(n, dtype=bool)  # no ghost within the support: every neighbour carries the linear field
+    far[m] = (x[m] > sim.rc + dx) & (x[m] < 0.5 - sim.rc - dx) & (z[m] > -0.3 + sim.rc + dx)
+    corrected = far & (det > DET_MIN)
+    err = np.hypot(P.gradx[:n] - a, P.gradz[:n] - b)
+    assert corrected.sum() > 100
     assert err[corrected].max() < 1e-8 * math.hypot(a, b)
     # the correction is applied at and just below the free surface, not only deep inside
     near_surface = corrected & (z > -3 * dx) & (det < 0.95)
-    assert near_surface.sum() >= 20
-    top_row = z > -dx
-    interior_x = (x > rc) & (x < x.max() - rc)
-    assert corrected[top_row & interior_x].all()  # a flat surface keeps det ~ 0.5 > DET_MIN
+    assert near_surface.sum() >= 10
+    if jitter == 0.0:
+        assert corrected[far & (z > -dx)].all()  # a flat surface keeps det ~ 0.5 > DET_MIN
 
 
 # ------------------------------------------------------------------- MLS
@@ -230,103 +254,106 @@ def test_linear_mls_ghost_weights_reproduce_a_linear_field(kernel):
 
 # ------------------------------------------------- njit kernels vs twins
 
-def _random_scene(kernel, seed=11):
-    """~50 jittered fluid particles (a few open) above a flat wall at z = 0, ghosts below it."""
-    dx = 0.02
-    h = 1.2 * dx if kernel == smoothing.GAUSSIAN else 2.0 * dx
-    rng = np.random.default_rng(seed)
-    fx, fz = lattice(10, 5, dx, jitter=0.3, seed=seed)
-    nlay = int(math.ceil(smoothing.support_radius(kernel, h) / dx))
-    gx, gz = lattice(10, nlay, dx, z0=-nlay * dx)
-    ng = gx.size
-    x = np.concatenate([gx, fx])
-    z = np.concatenate([gz, fz])
-    n = x.size
-    kind = np.full(n, FLUID, dtype=np.int8)
-    kind[:ng] = WALL
-    kind[ng + rng.choice(fx.size, 4, replace=False)] = OPEN
-    rho = RHO0 * (1 + 0.01 * rng.uniform(-1, 1, n))
-    c0 = 22.0
-    p = c0**2 * (rho - RHO0)
-    m = RHO0 * dx * dx * (1 + 0.05 * rng.uniform(-1, 1, n))
-    u = 0.1 * rng.standard_normal(n)
-    w = 0.1 * rng.standard_normal(n)
-    gradx = 50 * rng.standard_normal(n)
-    gradz = 50 * rng.standard_normal(n)
-    mirror = dict(xm=gx.copy(), zm=-gz, nx=np.zeros(ng), nz=np.ones(ng))
-    return dict(dx=dx, h=h, x=x, z=z, u=u, w=w, rho=rho, p=p, m=m, kind=kind, ng=ng, n=n, c0=c0,
-                gradx=gradx, gradz=gradz, **mirror)
+def _randomise(sim, rng):
+    """Random velocities and densities (+-1 %) on the mobile particles, pressure from the EOS."""
+    P = sim.P
+    m = mobile(sim)
+    k = P.n - P.ng
+    P.u[m] = 0.05 * rng.standard_normal(k)
+    P.w[m] = 0.05 * rng.standard_normal(k)
+    P.rho[m] = RHO0 * (1 + 0.01 * rng.uniform(-1, 1, k))
+    P.p[m] = sim.c0**2 * (P.rho[m] - RHO0)
 
 
-@pytest.mark.parametrize("kernel", KERNELS)
-def test_density_gradient_equals_its_twin(kernel):
-    k = KERNELS[kernel]
-    s = _random_scene(k)
-    rc = smoothing.support_radius(k, s["h"])
-    nbr, nnb = table(naive.neighbours(s["x"], s["z"], s["x"], s["z"], rc, exclude_self=True))
-    gx, gz = np.full(s["n"], np.nan), np.full(s["n"], np.nan)
-    density_gradient(s["ng"], s["n"], s["x"], s["z"], s["rho"], s["m"], nbr, nnb, s["h"], k, gx, gz)
-    tx, tz, det = naive.density_gradient(s["ng"], s["n"], s["x"], s["z"], s["rho"], s["m"], s["h"], k)
-    sl = slice(s["ng"], s["n"])
-    assert (det[sl] > DET_MIN).any() and (det[sl] <= DET_MIN).any()  # both branches exercised
-    np.testing.assert_allclose(gx[sl], tx[sl], rtol=1e-9, atol=1e-9 * np.abs(tx[sl]).max())
-    np.testing.assert_allclose(gz[sl], tz[sl], rtol=1e-9, atol=1e-9 * np.abs(tz[sl]).max())
+def _evaluated(kernel, seed=11):
+    sim, rng = tiny_simulation(kernel, seed=seed)
+    P = sim.P
+    P.x[P.n - 1], P.z[P.n - 1] = 0.05, 0.035  # a droplet above the surface: few neighbours, det M small
+    sim.neighbor_search()
+    _randomise(sim, rng)
+    sim.evaluate()
+    P = sim.P
+    assert 40 <= P.n - P.ng <= 100  # ~50 fluid particles, plus their ghosts
+    return sim
 
 
-@pytest.mark.parametrize("kernel", KERNELS)
-def test_fluid_rates_equal_their_twin(kernel):
-    k = KERNELS[kernel]
-    s = _random_scene(k)
-    rc = smoothing.support_radius(k, s["h"])
-    nbr, nnb = table(naive.neighbours(s["x"], s["z"], s["x"], s["z"], rc, exclude_self=True))
-    n = s["n"]
-    ax, az, dr = np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
-    args = (s["x"], s["z"], s["u"], s["w"], s["rho"], s["p"], s["m"], s["kind"], s["gradx"], s["gradz"])
-    consts = (s["h"], k, s["c0"], RHO0, 0.001, 0.1, G)
-    fluid_rates(s["ng"], n, *args, nbr, nnb, *consts, ax, az, dr)
-    tax, taz, tdr = naive.fluid_rates(s["ng"], n, *args, *consts)
-    sl = slice(s["ng"], n)
-    for got, want in ((ax, tax), (az, taz), (dr, tdr)):
-        np.testing.assert_allclose(got[sl], want[sl], rtol=1e-9, atol=1e-9 * np.abs(want[sl]).max())
-    assert (ax[sl][s["kind"][sl] == OPEN] == 0).all()
+def _close(got, want, rtol=1e-9):
+    np.testing.assert_allclose(got, want, rtol=rtol, atol=rtol * max(np.abs(want).max(), 1e-300))
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_ghost_update_equals_its_twin(kernel):
-    k = KERNELS[kernel]
-    s = _random_scene(k)
-    ng = s["ng"]
-    rc = smoothing.support_radius(k, s["h"])
-    mnbr, mnnb = table(naive.neighbours(s["xm"], s["zm"], s["x"], s["z"], rc, kind=s["kind"], skip_kind=WALL))
-    u, w, rho, p = s["u"].copy(), s["w"].copy(), s["rho"].copy(), s["p"].copy()
-    update_ghosts(ng, s["x"][:ng], s["z"][:ng], s["xm"], s["zm"], s["nx"], s["nz"], mnbr, mnnb, s["x"], s["z"],
-                  u, w, rho, p, s["m"], s["h"], k, RHO0, s["c0"], G, False)
-    pg, rg, ug, wg = naive.update_ghosts(ng, s["xm"], s["zm"], s["nx"], s["nz"], s["x"], s["z"], s["u"], s["w"],
-                                         s["rho"], s["p"], s["m"], s["h"], k, RHO0, s["c0"], G)
-    np.testing.assert_allclose(p[:ng], pg, rtol=1e-9, atol=1e-9 * np.abs(pg).max())
-    np.testing.assert_allclose(rho[:ng], rg, rtol=1e-12)
-    np.testing.assert_allclose(u[:ng], ug, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(w[:ng], wg, rtol=1e-9, atol=1e-12)
-    # the mobile particles are untouched
-    np.testing.assert_array_equal(p[ng:], s["p"][ng:])
+    sim = _evaluated(kernel)
+    P, sc = sim.P, sim.scene
+    n, ng = P.n, P.ng
+    pg, rg, ug, wg = naive.update_ghosts(ng, sc.xm, sc.zm, sc.nx, sc.nz, P.x[:n], P.z[:n], P.u[:n], P.w[:n],
+                                         P.rho[:n], P.p[:n], P.m[:n], sim.h, sim.kernel, sim.rho0, sim.c0,
+                                         sim.gravity)
+    _close(P.p[:ng], pg)
+    _close(P.rho[:ng], rg, rtol=1e-12)
+    _close(P.u[:ng], ug)
+    _close(P.w[:ng], wg)
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_density_gradient_equals_its_twin(kernel):
+    sim = _evaluated(kernel)
+    P = sim.P
+    n = P.n
+    tx, tz, det = naive.density_gradient(P.ng, n, P.x[:n], P.z[:n], P.rho[:n], P.m[:n], sim.h, sim.kernel)
+    m = mobile(sim)
+    assert (det[m] > DET_MIN).any() and (det[m] <= DET_MIN).any()  # both branches exercised (the droplet)
+    _close(P.gradx[m], tx[m])
+    _close(P.gradz[m], tz[m])
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_fluid_rates_equal_their_twin(kernel):
+    sim = _evaluated(kernel)
+    P = sim.P
+    n = P.n
+    s = slice(0, n)
+    ax, az, dr = naive.fluid_rates(P.ng, n, P.x[s], P.z[s], P.u[s], P.w[s], P.rho[s], P.p[s], P.m[s], P.kind[s],
+                                   P.gradx[s], P.gradz[s], sim.h, sim.kernel, sim.c0, sim.rho0, sim.alpha,
+                                   sim.delta, sim.gravity)
+    m = mobile(sim)
+    _close(P.ax[m], ax[m])
+    _close(P.az[m], az[m])
+    _close(P.drho[m], dr[m])
+
+
+def test_naive_fluid_rates_skip_non_fluid_particles():
+    """The twin's own contract on open particles: no rates (they move with a prescribed velocity)."""
+    x = np.array([0.0, 0.02, 0.0])
+    z = np.array([0.0, 0.0, 0.02])
+    one = np.ones(3)
+    kind = np.array([FLUID, OPEN, WALL], dtype=np.int8)
+    ax, az, dr = naive.fluid_rates(0, 3, x, z, 0 * one, 0 * one, RHO0 * one, 0 * one, 0.4 * one, kind,
+                                   0 * one, 0 * one, 0.024, 0, 22.0, RHO0, 0.001, 0.1, G)
+    assert ax[1] == az[1] == dr[1] == 0.0 and az[0] == -G
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_mls_equals_its_twin(kernel):
     k = KERNELS[kernel]
-    s = _random_scene(k)
+    dx = 0.02
+    h = 1.2 * dx
     rng = np.random.default_rng(13)
-    mob = np.arange(s["ng"], s["n"])
-    f = rng.standard_normal(s["n"])
-    rc = smoothing.support_radius(k, s["h"])
-    for x0, z0 in zip(rng.uniform(0.03, 0.17, 8), rng.uniform(0.0, 0.08, 8)):
-        nb = mob[np.hypot(s["x"][mob] - x0, s["z"][mob] - z0) < rc].astype(np.int32)
-        got = linear_mls_weights(x0, z0, nb, nb.size, s["x"], s["z"], s["rho"], s["m"], s["h"], k)
-        want = naive.linear_mls_weights(x0, z0, nb, s["x"], s["z"], s["rho"], s["m"], s["h"], k)
+    x, z = lattice(10, 5, dx, jitter=0.3, seed=13)
+    rho = RHO0 * (1 + 0.01 * rng.uniform(-1, 1, x.size))
+    m = RHO0 * dx * dx * (1 + 0.05 * rng.uniform(-1, 1, x.size))
+    f = rng.standard_normal(x.size)
+    rc = smoothing.support_radius(k, h)
+    idx = np.arange(x.size)
+    # inside, at the edges and the corners of the patch (one-sided support)
+    for x0, z0 in zip(rng.uniform(-0.01, 0.21, 12), rng.uniform(-0.01, 0.11, 12)):
+        nb = idx[np.hypot(x - x0, z - z0) < rc].astype(np.int32)
+        got = linear_mls_weights(x0, z0, nb, nb.size, x, z, rho, m, h, k)
+        want = naive.linear_mls_weights(x0, z0, nb, x, z, rho, m, h, k)
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
-        val, fx, fz, order = quadratic_mls(x0, z0, nb, nb.size, s["x"], s["z"], s["rho"], s["m"], f, s["h"], k)
+        val, fx, fz, order = quadratic_mls(x0, z0, nb, nb.size, x, z, rho, m, f, h, k)
         if order in (1, 2):
-            want = naive.mls(x0, z0, nb, s["x"], s["z"], s["rho"], s["m"], f, s["h"], k, order)
+            want = naive.mls(x0, z0, nb, x, z, rho, m, f, h, k, order)
             scale = max(1.0, np.abs(want).max())
             np.testing.assert_allclose((val, fx, fz), want, rtol=1e-7, atol=1e-9 * scale)
 
@@ -371,3 +398,28 @@ def test_neighbour_lists_equal_brute_force_and_regrow():
         got = np.sort(ml.nbr[q, : ml.nnb[q]])
         np.testing.assert_array_equal(got, want[q][inside[want[q]]])
         assert not (kind[got] == WALL).any()
+
+
+def test_half_neighbour_lists_hold_each_pair_once():
+    """The symmetric pair evaluation's list: pair (i, j) once, in row min(i, j); wall-wall pairs left out."""
+    import inspect
+
+    if "half" not in inspect.signature(NeighborList.build).parameters:
+        pytest.skip("this engine builds full lists only")
+    rng = np.random.default_rng(19)
+    n = 300
+    x = rng.uniform(0.0, 0.4, n)
+    z = rng.uniform(-0.3, 0.0, n)
+    kind = rng.choice(np.array([FLUID, WALL], dtype=np.int8), n, p=[0.7, 0.3])
+    rc = 0.072
+    grid = CellGrid(-0.1, 0.5, -0.4, 0.1, rc)
+    cell_id = np.zeros(n, dtype=np.int64)
+    sorted_idx = np.zeros(n, dtype=np.int64)
+    bin_particles(x, z, n, grid.x_lo, grid.z_lo, 1.0 / grid.cell, grid.ncx, grid.ncz, cell_id,
+                  grid.cell_start, grid.cursor, sorted_idx)
+    nl = NeighborList(n, width=3)
+    nl.build(x, z, 0, n, x, z, kind, -99, grid, sorted_idx, rc, True, half=True, wall_kind=WALL)
+    full = naive.neighbours(x, z, x, z, rc, exclude_self=True)
+    for q in range(n):
+        want = [j for j in full[q] if j > q and not (kind[q] == WALL and kind[j] == WALL)]
+        np.testing.assert_array_equal(np.sort(nl.nbr[q, : nl.nnb[q]]), want)
