@@ -17,7 +17,7 @@ import numpy as np
 
 from engine.case import CaseSpec
 from engine.diagnostics.gauges import probe_values, surface_levels
-from engine.diagnostics.guard import REASONS, field_extremes
+from engine.diagnostics.guard import REASONS, PhysicsGuard, field_extremes
 from engine.integrators import corrector, predictor, save_state
 from engine.kernels.density_gradient import density_gradient, volumes
 from engine.kernels.forces import DEAD, FLUID, WALL, fluid_rates
@@ -201,10 +201,23 @@ class Simulation:
         self._amax = 0.0
         self.n_initial = self.P.n
         self.observers: dict[str, tuple[TimeInterval, Callable[["Simulation"], None]]] = {}
+        self.checkpointers: dict = {}  # name -> engine.checkpoint.Checkpointer (never shortens a step)
+        self.physics_guard = PhysicsGuard(self)  # water level and kinetic energy, after each sample
+        # run totals on the instance, so that a checkpoint (engine.checkpoint) carries them
+        self.dt_sum = 0.0
+        self.n_sum = 0.0
+        self.wall_before_s = 0.0  # compute time of earlier sessions of a resumed run
 
     def add_observer(self, name: str, interval_s: float, fn: Callable[["Simulation"], None]) -> None:
         """Call fn(sim) every interval_s simulated seconds (from t = 0); fn reads, never writes, state."""
         self.observers[name] = (TimeInterval(interval_s), fn)
+
+    def add_checkpointer(self, interval_s: float, fn: Callable[["Simulation"], None], name: str = "checkpoint") -> None:
+        """Call fn(sim) at the first step end past each multiple of interval_s; unlike an observer it
+        never shortens a step, so it changes no result (engine.checkpoint.state_dict(sim) is what fn saves)."""
+        from engine.checkpoint import Checkpointer
+
+        self.checkpointers[name] = Checkpointer(interval_s, fn, self.t)
 
     # ---------------------------------------------------------------- physics
     def _bin(self) -> int:
@@ -331,7 +344,10 @@ class Simulation:
             self.timings["open_boundary"] += time.perf_counter() - t0
         if self.steps % 20 == 0:
             sc = self.scene
-            crossed = count_behind_walls(P.ng, P.n, P.x, P.z, P.kind, FLUID, sc.walls, sc.wall_normals, 0.0)
+            # The ghost layer does not make a wall exactly impermeable: a particle may dip a fraction
+            # of dx0 behind the wall line and come back. One more than dx0/2 behind it has crossed.
+            crossed = count_behind_walls(P.ng, P.n, P.x, P.z, P.kind, FLUID, sc.walls, sc.wall_normals,
+                                         0.5 * sc.dx)
             if crossed:
                 raise Diverged("wall_penetration", self.t, f"{crossed} fluid particle(s) behind a wall")
         return dt
@@ -362,27 +378,30 @@ class Simulation:
     def run(self) -> SimulationResult:
         duration = self.spec.duration
         status, code, reason = "completed", None, None
-        wall0 = time.perf_counter()
-        last_report = wall0
-        dt_sum = 0.0
-        n_sum = 0.0
-        report_steps = 0
+        last_report = time.perf_counter()
+        wall0 = self._wall0 = last_report - self.wall_before_s
+        report_steps = self.steps
         try:
             while True:
                 if self.sampler.due(self.t):
                     self.sample()
                     self.sampler.advance()
+                    hit = self.physics_guard.check(self)
+                    if hit is not None:
+                        raise Diverged(hit[0], self.t, hit[1])
                 for sched, fn in self.observers.values():
                     if sched.due(self.t):
                         fn(self)
                         sched.advance()
                 if self.t >= duration - 1e-12:
                     break
+                for ckpt in self.checkpointers.values():
+                    ckpt.maybe_run(self)
                 next_due = min([self.sampler.next_time] + [s.next_time for s, _ in self.observers.values()])
                 limit = min(next_due, duration) - self.t
                 dt = self.step(limit)
-                dt_sum += dt
-                n_sum += self.P.n
+                self.dt_sum += dt
+                self.n_sum += self.P.n
                 now = time.perf_counter()
                 if now - last_report >= self.progress_interval_s:
                     if self.progress is not None:
@@ -400,8 +419,8 @@ class Simulation:
         steps = max(self.steps, 1)
         return SimulationResult(
             status=status, reason_code=code, reason=reason, t_end=self.t, steps=self.steps,
-            wall_time_s=wall, particles=int(round(n_sum / steps)) if self.steps else self.P.n,
-            particle_steps=n_sum, dt_mean=dt_sum / steps, c0=self.c0, nu=self.nu,
+            wall_time_s=wall, particles=int(round(self.n_sum / steps)) if self.steps else self.P.n,
+            particle_steps=self.n_sum, dt_mean=self.dt_sum / steps, c0=self.c0, nu=self.nu,
             dx=self.scene.dx, h=self.h,
             times=np.array(s["t"]), eta=np.array(s["eta"]).reshape(len(s["t"]), -1),
             pressure=np.array(s["p"]).reshape(len(s["t"]), -1), mass=np.array(s["mass"]),
