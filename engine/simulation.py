@@ -41,7 +41,7 @@ SKIN_OVER_H = 0.15
 class Particles:
     """Structure of arrays with spare capacity: ghosts in [0, ng), the rest in [ng, n)."""
 
-    def __init__(self, scene: Scene, spare: float = 0.3):
+    def __init__(self, scene: Scene, spare: float = 0.1):
         n = scene.x.size
         self.n = n
         self.ng = scene.ng
@@ -164,7 +164,8 @@ class Simulation:
         self.r_list = sc.rc + self.skin
         self.grid = CellGrid(*sc.bounds, cell=self.r_list)
         width = int(math.pi * (self.r_list / sc.dx) ** 2 * 1.3) + 16
-        self.nlist = NeighborList(self.P.capacity, width // 2 + 8)  # a half list: each pair once
+        # a half list holds each pair once: about half the neighbours; rows grow on overflow
+        self.nlist = NeighborList(self.P.capacity, int(math.pi * (self.r_list / sc.dx) ** 2 * 0.6) + 8)
         self.pair_f = np.zeros(self.nlist.nbr.shape)
         self.mlist = NeighborList(max(sc.ng, 1), width)
         self.bounds = np.array([0, self.P.n], dtype=np.int64)
@@ -218,6 +219,14 @@ class Simulation:
         from engine.checkpoint import Checkpointer
 
         self.checkpointers[name] = Checkpointer(interval_s, fn, self.t)
+
+    def memory_bytes(self) -> int:
+        """Bytes held by particle arrays, neighbour tables and pair buffers (the per-particle cost)."""
+        P = self.P
+        total = sum(getattr(P, name).nbytes for name in PARTICLE_FIELDS) + P.sorted_idx.nbytes
+        total += self.nlist.nbr.nbytes + self.nlist.nnb.nbytes + self.pair_f.nbytes
+        total += self.grad_buf.nbytes + self.rate_buf.nbytes + self.mlist.nbr.nbytes
+        return int(total)
 
     # ---------------------------------------------------------------- physics
     def _bin(self) -> int:
