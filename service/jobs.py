@@ -107,11 +107,12 @@ def _progress_publisher(key: str, min_interval_s: float = 1.0) -> Callable[[dict
     return publish
 
 
-def execute_run(spec_json: dict, store_root: str) -> dict[str, Any]:
+def execute_run(spec_json: dict, store_root: str, return_files: bool = False) -> dict[str, Any]:
     """The Dask task of one run (worker side): `workflows.tasks.run_case_task` that can be stopped.
 
-    Returns {"key", "summary", "cached"}; a stopped run has summary["status"] ==
-    "cancelled" and is not stored.
+    Returns {"key", "summary", "cached"} (+ "files" with return_files, for a
+    worker whose store is not the service's disk); a stopped run has
+    summary["status"] == "cancelled" and is not stored.
     """
     from workflows.tasks import WORKER_STORE_ENV
 
@@ -121,7 +122,10 @@ def execute_run(spec_json: dict, store_root: str) -> dict[str, Any]:
     key = store.key(spec)
     cached = store.has(key)
     key, summary = store.run(spec, progress=_progress_publisher(key), should_stop=_task_cancelled())
-    return {"key": key, "summary": summary, "cached": cached}
+    out: dict[str, Any] = {"key": key, "summary": summary, "cached": cached}
+    if return_files and store.has(key):
+        out["files"] = store.read_files(key)
+    return out
 
 
 def json_safe(v: Any) -> Any:
@@ -213,6 +217,7 @@ class JobRunner:
         self.workers = 0
         self.dask_state = "stopped"
         self.requeued_at_start: list[str] = []
+        self._remote = False  # an external cluster: results come back as files
         self.last_error: str | None = None
 
     # ------------------------------------------------------------ lifecycle
@@ -288,6 +293,12 @@ class JobRunner:
             self._client.subscribe_topic(PROGRESS_TOPIC, self._on_progress_event)
         except Exception:  # progress then comes from the store's files only
             log.warning("cannot subscribe to progress events", exc_info=True)
+        try:
+            from workflows.cluster import is_embedded
+
+            self._remote = not is_embedded(self._client)
+        except Exception:
+            self._remote = False
         self.dask_state = "ready"
         while not self._stop.is_set():
             try:
@@ -354,7 +365,7 @@ class JobRunner:
             if summary is not None:
                 self._finish_with(run.id, summary)
                 return
-        future = self._client.submit(execute_run, run.spec, str(self.store.root),
+        future = self._client.submit(execute_run, run.spec, str(self.store.root.resolve()), self._remote,
                                      key=f"wavetank-run-{run.id}-{run.submissions}", pure=False, retries=0)
         self.registry.note_submitted(run.id)
         self._inflight[run.id] = _Inflight(future, run.store_key, run.duration, submitted_at=time.time())
@@ -386,7 +397,9 @@ class JobRunner:
         if status == "finished":
             self._inflight.pop(run.id, None)
             try:
-                result = fut.result(timeout=30)
+                result = fut.result(timeout=60)
+                if result.get("files") and not self.store.has(result["key"]):
+                    self.store.ingest(result["key"], result["files"])  # computed on another machine's disk
             except Exception as e:
                 self._failed(run, e)
                 return
@@ -443,7 +456,8 @@ class JobRunner:
                 return
             failures = {r.store_key: r.reason or r.status for r in runs if r.status not in FINISHED}
             self._reports[study.id] = self._client.submit(
-                build_study_report, study.spec["campaign"], str(self.store.root), str(report_dir(self.settings, study.id)),
+                build_study_report, study.spec["campaign"], str(self.store.root.resolve()),
+                str(report_dir(self.settings, study.id).resolve()),
                 failures, key=f"wavetank-study-{study.id}-{int(time.time() * 1000)}", pure=False, retries=1)
             self.registry.set_study_status(study.id, "running")
             return
