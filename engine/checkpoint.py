@@ -25,6 +25,7 @@ shorten a step and are realigned to the first multiple of their interval after t
 from __future__ import annotations
 
 import math
+import time
 from typing import Callable
 
 import numpy as np
@@ -83,7 +84,8 @@ def state_dict(sim) -> dict:
         "amax": float(sim._amax),
         "dt_sum": float(sim.dt_sum),
         "n_sum": float(sim.n_sum),
-        "wall_time_s": float(sim.elapsed_wall_s()),
+        "wall_time_s": float(elapsed_wall_s(sim)),
+        "numba_threads": int(_numba_threads()),
     }
     for name in PARTICLE_FIELDS:
         st[f"p.{name}"] = _rows(getattr(P, name), n)
@@ -96,6 +98,9 @@ def state_dict(sim) -> dict:
     st["nlist.nnb"] = _rows(sim.nlist.nnb, n)
     st["mlist.nbr"] = _rows(sim.mlist.nbr, ng)
     st["mlist.nnb"] = _rows(sim.mlist.nnb, ng)
+    bounds = getattr(sim, "bounds", None)  # row blocks of the pair passes, fixed at each list rebuild
+    if bounds is not None:
+        st["chunks.bounds"] = np.array(bounds, copy=True)
     # schedules and the samples so far
     st["sampler.next_time"] = float(sim.sampler.next_time)
     s = sim._samples
@@ -124,13 +129,44 @@ def state_dict(sim) -> dict:
 BOUNDARY_COUNTERS = ("created", "deleted", "layers_added", "layers_removed", "node_fallbacks")
 
 
+def elapsed_wall_s(sim) -> float:
+    """Compute time of the run so far, earlier sessions of a resumed run included."""
+    wall0 = getattr(sim, "_wall0", None)
+    return sim.wall_before_s if wall0 is None else time.perf_counter() - wall0
+
+
+def _numba_threads() -> int:
+    try:
+        import numba
+
+        return numba.get_num_threads()
+    except ImportError:  # pragma: no cover
+        return 1
+
+
 def _scalar(v):
     """A Python scalar from a scalar or a 0-d array (as np.load gives them back)."""
     return np.asarray(v).item()
 
 
+REQUIRED = ("format", "case", "t", "steps", "n", "ng", "n_initial", "rebuild_needed", "rebuilds", "umax", "amax",
+            "dt_sum", "n_sum", "wall_time_s", "bin.cell_start", "bin.sorted_idx", "nlist.nbr", "nlist.nnb",
+            "mlist.nbr", "mlist.nnb", "sampler.next_time", "observers") + tuple(f"samples.{k}" for k in SAMPLE_KEYS)
+
+
 def check_compatible(sim, state: dict) -> None:
-    """ValueError when state cannot continue sim (another case, format or observer set)."""
+    """ValueError when state cannot continue sim (another case, format or observer set, or keys missing)."""
+    from engine.simulation import PARTICLE_FIELDS
+
+    missing_keys = [k for k in REQUIRED + tuple(f"p.{f}" for f in PARTICLE_FIELDS) if k not in state]
+    if sim.boundary is not None:
+        missing_keys += [f"boundary.{c}" for c in BOUNDARY_COUNTERS if f"boundary.{c}" not in state]
+    if missing_keys:
+        raise ValueError(f"checkpoint lacks {', '.join(missing_keys[:5])}{' ...' if len(missing_keys) > 5 else ''}")
+    n = int(_scalar(state["n"]))
+    short = [f for f in PARTICLE_FIELDS if np.shape(state[f"p.{f}"]) != (n,)]
+    if short:
+        raise ValueError(f"checkpoint particle field(s) {short[:3]} do not hold n = {n} rows")
     fmt = int(_scalar(state["format"]))
     if fmt != FORMAT_VERSION:
         raise ValueError(f"checkpoint format {fmt} is not {FORMAT_VERSION}")
@@ -138,6 +174,8 @@ def check_compatible(sim, state: dict) -> None:
         raise ValueError("checkpoint is of another case (its resolved spec differs)")
     if int(_scalar(state["ng"])) != sim.P.ng:
         raise ValueError(f"checkpoint has {int(_scalar(state['ng']))} ghost particles, the scene {sim.P.ng}")
+    if np.asarray(state["bin.cell_start"]).shape != sim.grid.cell_start.shape:
+        raise ValueError("checkpoint cell grid does not match the scene's")
     saved = {str(x) for x in np.atleast_1d(state["observers"])} if np.size(state["observers"]) else set()
     missing = saved - set(sim.observers)
     if missing:
@@ -155,8 +193,7 @@ def load_state(sim, state: dict) -> None:
     check_compatible(sim, state)
     P = sim.P
     n = int(_scalar(state["n"]))
-    if P.reserve(n):
-        pass
+    P.reserve(n)
     for name in PARTICLE_FIELDS:
         arr = getattr(P, name)
         src = np.asarray(state[f"p.{name}"])
@@ -169,10 +206,7 @@ def load_state(sim, state: dict) -> None:
     sim.n_initial = int(_scalar(state["n_initial"]))
     # binning
     g = sim.grid
-    cell_start = np.asarray(state["bin.cell_start"])
-    if cell_start.shape != g.cell_start.shape:
-        raise ValueError("checkpoint cell grid does not match the scene's")
-    g.cell_start[:] = cell_start
+    g.cell_start[:] = np.asarray(state["bin.cell_start"])
     sorted_idx = np.asarray(state["bin.sorted_idx"])
     P.sorted_idx[:] = 0
     P.sorted_idx[: sorted_idx.size] = sorted_idx
@@ -181,7 +215,16 @@ def load_state(sim, state: dict) -> None:
     sim.nlist = NeighborList(P.capacity, nbr.shape[1])
     sim.nlist.nbr[:n] = nbr
     sim.nlist.nnb[:n] = np.asarray(state["nlist.nnb"])
-    sim.pair_fv = np.zeros(sim.nlist.nbr.shape)
+    for cache in ("pair_fv", "pair_f"):  # the pair cache of the kernel passes (recomputed every evaluation)
+        if hasattr(sim, cache):
+            setattr(sim, cache, np.zeros(sim.nlist.nbr.shape))
+    if "chunks.bounds" in state and hasattr(sim, "bounds"):
+        sim.bounds = np.array(state["chunks.bounds"], dtype=np.int64)
+        nch = sim.bounds.size - 1
+        for buf in ("grad_buf", "rate_buf"):  # per-block accumulators, zeroed by every pass
+            old = getattr(sim, buf, None)
+            if old is not None:
+                setattr(sim, buf, np.zeros((nch, old.shape[1], P.capacity)))
     mnbr = np.asarray(state["mlist.nbr"])
     sim.mlist = NeighborList(max(P.ng, 1), mnbr.shape[1])
     sim.mlist.nbr[: P.ng] = mnbr

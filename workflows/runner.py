@@ -16,6 +16,7 @@ import engine
 from engine.case import CaseSpec, case_warnings, resolve_case
 from engine.simulation import Simulation
 from validation.analysis import analyse, reference_series, reflection_gauges
+from workflows import checkpoints
 from workflows.netcdf import gauges_dataset, write_atomic_bytes, write_netcdf_atomic
 from workflows.specs import to_yaml
 
@@ -56,8 +57,16 @@ def _clean(v):
 
 
 def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], None] | None = None,
-             should_stop: Callable[[], bool] | None = None, snapshots: bool = False) -> dict:
-    """Run one case and write its three files into out_dir (created); returns the summary dict."""
+             should_stop: Callable[[], bool] | None = None, snapshots: bool = False,
+             checkpoint_every_s: float | None = None, resume: bool = True,
+             checkpoint_dir: str | Path | None = None) -> dict:
+    """Run one case and write its three files into out_dir (created); returns the summary dict.
+
+    checkpoint_every_s: write the particle state to <checkpoint_dir>/checkpoint.npz (default: out_dir) every
+    so many simulated seconds (workflows.checkpoints); resume: continue from a checkpoint found there (not for
+    runs with observers, whose records live outside the engine state). The checkpoint is removed once the
+    run's files are written.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     spec = with_analysis_gauges(spec)
@@ -69,6 +78,9 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         from workflows.beach_observers import attach_beach_observers
 
         beach_rec = attach_beach_observers(sim, spec, snapshots=snapshots, out_dir=out / "snapshots")
+    ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else out
+    resumed_from = checkpoints.resume(sim, ckpt_dir) if resume and not sim.observers else None
+    ckpt = checkpoints.attach(sim, ckpt_dir, checkpoint_every_s) if checkpoint_every_s else None
     setup_s = time.perf_counter() - wall0
     res = sim.run()
     metrics = analyse(spec, res.times, res.eta, res.mass)
@@ -100,6 +112,8 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         "warnings": case_warnings(spec),
         "timings_s": res.timings,
         "boundary": res.extra,
+        **({"checkpoints": {**(ckpt.report() if ckpt else {}), "resumed_from_t": resumed_from}}
+           if ckpt is not None or resumed_from is not None else {}),
         "started_at": started.isoformat(),
         "versions": versions(),
     }
@@ -108,4 +122,6 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     write_netcdf_atomic(ds, out / "gauges.nc")
     write_atomic_bytes(out / "case.yaml", to_yaml(spec).encode())
     write_atomic_bytes(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
+    if (ckpt is not None or resumed_from is not None) and res.status != "cancelled":
+        checkpoints.remove_checkpoint(ckpt_dir)
     return summary

@@ -1,0 +1,192 @@
+"""Checkpoint and resume (issue 6): a resumed run gives the gauges of an uninterrupted one, to round-off.
+
+Given a short case run without interruption, when the same case is checkpointed at mid-time, the state
+saved to .npz and loaded into a fresh Simulation that finishes the run, then every sampled series equals
+the uninterrupted one (np.allclose, rtol 1e-9, atol 1e-12; in practice they are bitwise equal).
+Still water at dx0 = 0.05 m (2 s, checkpoint at 1 s) and the paper's Stokes case at dx0 = 0.04 m (2 s,
+checkpoint at 1 s); and the file path: a real SIGKILL of a run_case process, then run_case resumes.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from engine.cases import builtin_spec
+from engine.checkpoint import check_compatible, load_state, state_dict
+from engine.simulation import Simulation
+from workflows import checkpoints
+from workflows.runner import run_case
+
+ROOT = Path(__file__).resolve().parents[1]
+SERIES = ("times", "eta", "pressure", "mass", "n_particles", "max_speed")
+TOL = dict(rtol=1e-9, atol=1e-12)
+
+
+def _checkpointed_run(spec, at_s: float):
+    """Run spec with a checkpointer that keeps the state at the first step end past at_s."""
+    saved: dict = {}
+    sim = Simulation(spec)
+    sim.add_checkpointer(at_s, lambda s: saved.setdefault("state", state_dict(s)))
+    return sim.run(), saved["state"]
+
+
+def _resume(spec, state, tmp_path):
+    """Through the file format: write the state atomically, read it back, load it into a fresh Simulation."""
+    path = tmp_path / "checkpoint.npz"
+    checkpoints.write_checkpoint(path, state)
+    loaded = checkpoints.read_checkpoint(path)
+    sim = Simulation(spec)
+    load_state(sim, loaded)
+    return sim, sim.run()
+
+
+def _assert_same_series(a, b):
+    for name in SERIES:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape, name
+        assert np.allclose(x, y, equal_nan=True, **TOL), (name, np.nanmax(np.abs(x - y)))
+    assert a.steps == b.steps and a.status == b.status
+    assert a.dt_mean == pytest.approx(b.dt_mean, rel=1e-12)
+    assert a.particles == b.particles
+
+
+def test_still_water_resumes_to_the_uninterrupted_gauges(tmp_path):
+    spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 2.0})
+    plain = Simulation(spec).run()
+    with_ckpt, state = _checkpointed_run(spec, 1.0)
+    assert 1.0 <= state["t"] < 1.01
+    # a checkpointer never shortens a step: the checkpointed run IS the uninterrupted run, bit for bit
+    for name in SERIES:
+        assert np.array_equal(getattr(plain, name), getattr(with_ckpt, name), equal_nan=True), name
+    sim, resumed = _resume(spec, state, tmp_path)
+    assert resumed.status == "completed" and resumed.t_end == pytest.approx(2.0)
+    _assert_same_series(plain, resumed)
+    assert sim.steps == plain.steps
+
+
+def test_paper_stokes_resumes_to_the_uninterrupted_gauges(tmp_path):
+    """Open boundary with creation/deletion of particles: counters and samples survive the checkpoint."""
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 2.0})
+    full, state = _checkpointed_run(spec, 1.0)  # the uninterrupted run (a checkpointer changes nothing, above)
+    assert full.status == "completed", full.reason
+    sim, resumed = _resume(spec, state, tmp_path)
+    _assert_same_series(full, resumed)
+    for counter in ("created", "deleted", "layers_added", "layers_removed", "node_fallbacks"):
+        assert resumed.extra[counter] == full.extra[counter], counter
+    assert np.nanmax(np.abs(full.eta)) > 0.0  # the wave has reached the gauge
+
+
+def test_load_state_refuses_another_case_or_a_missing_observer():
+    spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.1})
+    sim = Simulation(spec)
+    sim.add_observer("probe", 0.05, lambda s: None)
+    state = state_dict(sim)
+    other = Simulation(builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.2}))
+    with pytest.raises(ValueError, match="another case"):
+        check_compatible(other, state)
+    same_case = Simulation(spec)
+    with pytest.raises(ValueError, match="observer"):
+        load_state(same_case, state)
+    assert same_case.t == 0.0  # refused before anything changed
+    truncated = {k: v for k, v in state.items() if k != "nlist.nbr"}
+    with pytest.raises(ValueError, match="lacks nlist.nbr"):
+        check_compatible(sim, truncated)
+
+
+def test_checkpoint_write_is_atomic_and_a_failed_write_keeps_the_previous(tmp_path, monkeypatch):
+    path = tmp_path / "checkpoint.npz"
+    checkpoints.write_checkpoint(path, {"t": 1.0, "a": np.arange(5)})
+    before = path.read_bytes()
+
+    def disk_full(f, **arrays):
+        f.write(b"PK\x03\x04 half a zip")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(np, "savez_compressed", disk_full)
+    with pytest.raises(OSError) as info:
+        checkpoints.write_checkpoint(path, {"t": 2.0, "a": np.arange(6)})
+    assert info.value.errno == errno.ENOSPC and str(path) in str(info.value)
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.npz"]  # no temp file left
+    monkeypatch.undo()
+    assert float(checkpoints.read_checkpoint(path)["t"]) == 1.0
+
+
+def test_a_torn_checkpoint_is_ignored(tmp_path):
+    (tmp_path / "checkpoint.npz").write_bytes(b"PK\x03\x04 torn")
+    sim = Simulation(builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.1}))
+    assert checkpoints.resume(sim, tmp_path) is None
+    assert sim.t == 0.0
+
+
+def test_a_failing_checkpoint_write_does_not_stop_the_run(tmp_path, monkeypatch):
+    def disk_full(path, state):
+        raise OSError(errno.ENOSPC, f"cannot write checkpoint {path}: No space left on device", str(path))
+
+    monkeypatch.setattr(checkpoints, "write_checkpoint", disk_full)
+    spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.3})
+    summary = run_case(spec, tmp_path / "run", checkpoint_every_s=0.1)
+    assert summary["status"] == "completed"
+    ck = summary["checkpoints"]
+    assert ck["written"] == 0 and ck["n_errors"] >= 2 and "No space left" in ck["errors"][0]
+
+
+_CHILD = """
+import sys
+from engine.cases import builtin_spec
+from workflows.runner import run_case
+spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 3.0})
+run_case(spec, sys.argv[1], checkpoint_every_s=0.5)
+"""
+
+
+def test_run_case_resumes_after_sigkill(tmp_path):
+    """Kill -9 a real run_case process after its second checkpoint; run_case on the same dir resumes from it."""
+    spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 3.0})
+    killed = tmp_path / "killed"
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(killed)], cwd=ROOT, env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    ckpt = checkpoints.checkpoint_path(killed)
+    try:
+        deadline = time.monotonic() + 120
+        t_ckpt = 0.0
+        while proc.poll() is None and time.monotonic() < deadline and t_ckpt < 1.0:
+            state = checkpoints.read_checkpoint(ckpt)
+            t_ckpt = float(state["t"]) if state is not None else 0.0
+            time.sleep(0.05)
+        assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
+        assert t_ckpt >= 1.0, "no checkpoint at t >= 1 s within the deadline"
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+        proc.stderr.close()
+    assert not (killed / "summary.json").exists()
+    t_saved = float(checkpoints.read_checkpoint(ckpt)["t"])
+    assert 1.0 <= t_saved < 3.0
+
+    resumed = run_case(spec, killed, checkpoint_every_s=0.5)
+    assert resumed["checkpoints"]["resumed_from_t"] == pytest.approx(t_saved)
+    assert resumed["status"] == "completed" and resumed["steps"] > 0
+    assert not ckpt.exists() and not list(killed.glob(".checkpoint.npz.*"))  # removed once the run is written
+    plain = run_case(spec, tmp_path / "plain")
+    assert "checkpoints" not in plain
+    with (xr.open_dataset(killed / "gauges.nc", decode_times=False) as a,
+          xr.open_dataset(tmp_path / "plain" / "gauges.nc", decode_times=False) as b):
+        assert np.allclose(a["time"].values, b["time"].values, **TOL)
+        assert np.allclose(a["eta"].values, b["eta"].values, equal_nan=True, **TOL)
+        assert np.allclose(a["pressure"].values, b["pressure"].values, equal_nan=True, **TOL)
+    for key in ("steps", "particles", "dt_mean", "water_level_drift_m"):
+        assert resumed[key] == pytest.approx(plain[key], rel=1e-9, abs=1e-12), key
+    json.loads((killed / "summary.json").read_text())
