@@ -1,0 +1,77 @@
+"""The stability suite's cases as data: a built-in case, overrides, and the outcome the run must have.
+
+test_must_fail.py and test_must_survive.py assert them; `python -m tests.stability.table [names]` runs
+them and prints the table of docs/reliability.md (status, reason code, time of failure, wall time).
+Each `t_fail` is the simulated time at which the run was stopped when the case was measured (one Numba
+thread); tests only check it loosely (the code must be caught before `duration`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+# paper-stokes in a short tank: fluid zone of one wavelength between relaxation zones of L/10 (L = 2.048 m)
+TENTH = 0.2048
+SHORT_TANK = {"tank.length": 2.46, "gauges": [{"name": "c", "x": 1.23}], "probes": []}
+ONE_WAVELENGTH_TANK = {"tank.length": 2.05, "gauges": [{"name": "c", "x": 1.0}], "probes": []}
+
+
+@dataclass(frozen=True)
+class StabilityCase:
+    name: str
+    case: str
+    overrides: dict = field(default_factory=dict)
+    status: str = "diverged"
+    code: str | None = None
+    t_fail: float | None = None  # measured (s of simulated time)
+    slow: bool = False
+    why: str = ""
+
+
+MUST_FAIL = [
+    StabilityCase("cfl_2_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 2.0},
+                  code="energy_growth", t_fail=0.08,
+                  why="CFL 2, ten times the default: rms speed 0.37 m/s by 0.08 s, caught before the density "
+                      "band (broken at 0.10 s)"),
+    StabilityCase("cfl_1.5_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 1.5},
+                  code="energy_growth", t_fail=0.14, why="CFL 1.5 (density band broken at 0.17 s)"),
+    StabilityCase("cfl_1_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 1.0},
+                  code="energy_growth", t_fail=0.62,
+                  why="CFL 1: grows slowly; the settling KE cap catches it before density or walls do"),
+    StabilityCase("cfl_1.5_stokes", "paper-stokes", {"resolution.dx": 0.04, "duration": 3.0, "numerics.cfl": 1.5},
+                  code="energy_growth", t_fail=0.14, why="CFL 1.5 in the open wave tank"),
+    StabilityCase("fixed_dt_fast_flow", "paper-stokes", {"resolution.dx": 0.04, "duration": 4.0, "numerics.dt": 6.45e-4},
+                  code="dt_bound", t_fail=1.3129,
+                  why="fixed dt = 0.298 h/c0 (accepted) breaks 0.3 h/(c0 + |u|max) once the wave flows at 0.18 m/s"),
+    StabilityCase("relaxation_tenth_wavelength", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 4.0, "boundary": "relaxation_only",
+                   "tank.relaxation_length": TENTH, **SHORT_TANK},
+                  code="wall_penetration", t_fail=2.04,
+                  why="relaxation_only (walls behind the zones) with zones L/10 long: fluid crosses a wall"),
+    StabilityCase("delta0_steep_wave", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 6.0, "numerics.delta": 0.0, "wave.height": 0.24},
+                  code="density_out_of_band", t_fail=2.3864, slow=True,
+                  why="delta = 0 with H = 0.24 m (H/L = 0.117, 90 % of Miche's limit): density noise at the outflow"),
+    StabilityCase("open_only_steep_wave", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 8.0, "boundary": "open_only", "wave.height": 0.24,
+                   **ONE_WAVELENGTH_TANK},
+                  code="wall_penetration", t_fail=3.7053, slow=True,
+                  why="open_only (no relaxation zone, so tank.relaxation_length does not apply) with "
+                      "H = 0.24 m in a one-wavelength tank: fluid crosses the floor"),
+    StabilityCase("open_relaxation_tenth_wavelength", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 20.0, "tank.relaxation_length": TENTH, **SHORT_TANK},
+                  code="density_out_of_band", t_fail=14.6257, slow=True,
+                  why="open_relaxation with zones L/10 long: the mean level falls (-2.4 cm by 14.6 s), then "
+                      "the density at the inflow surface leaves its band"),
+]
+
+MUST_SURVIVE = [
+    StabilityCase("cfl_0.6_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 0.6},
+                  status="completed", why="control of the CFL cases: 3 x the default CFL still runs"),
+    StabilityCase("paper_stokes_60s_dx0.02", "paper-stokes", {"resolution.dx": 0.02, "duration": 60.0},
+                  status="completed", slow=True, why="the paper's Stokes case, 60 s at dx0 = 0.02 m"),
+    StabilityCase("still_water_60s_dx0.02", "still-water", {"resolution.dx": 0.02, "duration": 60.0},
+                  status="completed", slow=True, why="water at rest for 60 s at dx0 = 0.02 m"),
+]
+
+ALL = {c.name: c for c in MUST_FAIL + MUST_SURVIVE}

@@ -1,0 +1,131 @@
+"""Every reason code of the divergence guard, each triggered on purpose (issue 6, Numerical failure).
+
+Given water at rest (dx0 = 0.05 m, a few hundred particles), when one fault is injected into the
+particle state at t = 0.2 s (an observer that writes, the way a bug or a blow-up would), then the run
+stops as `diverged` with that fault's reason code, soon after the injection. The physical ways to reach
+the same codes (CFL, dt, steep waves, short zones) are in test_must_fail.py.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from engine.cases import builtin_spec
+from engine.diagnostics.guard import REASONS
+from engine.kernels.forces import DEAD, FLUID
+from engine.simulation import PARTICLE_FIELDS, Simulation
+
+T_INJECT = 0.2
+
+
+def _still(**overrides):
+    return builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 3.0, **overrides})
+
+
+def _run_with(fault, spec=None, at=T_INJECT):
+    sim = Simulation(spec or _still())
+    done = []
+
+    def inject(s):
+        if not done and s.t >= at - 1e-9:
+            fault(s)
+            done.append(s.t)
+
+    sim.add_observer("fault", at, inject)
+    return sim, sim.run()
+
+
+def _fluid(sim) -> np.ndarray:
+    P = sim.P
+    return P.ng + np.flatnonzero(P.kind[P.ng:P.n] == FLUID)
+
+
+def _centre(sim) -> int:
+    P, idx = sim.P, _fluid(sim)
+    return int(idx[np.argmin((P.x[idx] - 0.5) ** 2 + (P.z[idx] + 0.25) ** 2)])
+
+
+def nan_velocity(sim):
+    sim.P.u[_centre(sim)] = math.nan
+
+
+def overdense(sim):
+    sim.P.rho[_centre(sim)] = 1.3 * sim.rho0
+
+
+def far_away(sim):
+    sim.P.x[_centre(sim)] = 1e3  # outside the cell grid
+    sim.rebuild_needed = True
+
+
+def behind_the_floor(sim):
+    P, idx = sim.P, _fluid(sim)
+    i = int(idx[np.argmin(P.z[idx])])
+    P.z[i] = -sim.spec.water_depth - 2 * sim.scene.dx  # two dx0 into the ghost band, inside the grid
+
+
+def fast_flow(sim):
+    sim.P.u[_centre(sim)] = 1.0  # 1 m/s: far over what a fixed dt at 0.3 h/c0 allows
+
+
+def runaway_count(sim):
+    """Double the mobile particles (and ten more) at their own places, as a creation loop would."""
+    P = sim.P
+    k = P.n - P.ng
+    src = np.concatenate([np.arange(P.ng, P.n), np.arange(P.ng, P.ng + 10)])
+    P.reserve(P.n + src.size)
+    dst = np.arange(P.n, P.n + src.size)
+    for name in PARTICLE_FIELDS:
+        arr = getattr(P, name)
+        arr[dst] = arr[src]
+    P.n += src.size
+    sim.rebuild_needed = True
+    assert P.n - P.ng == 2 * k + 10
+
+
+def leak(sim):
+    """Take out the top two rows of water (0.1 m of a 0.5 m depth): the level drops by 0.2 d."""
+    P, idx = sim.P, _fluid(sim)
+    top = P.z[idx].max()
+    P.kind[idx[P.z[idx] > top - 1.5 * sim.scene.dx]] = DEAD
+    sim.rebuild_needed = True
+
+
+def kick(sim):
+    """Set the whole tank sloshing at 0.1 m/s: nothing in still water supplies that energy."""
+    P, idx = sim.P, _fluid(sim)
+    P.u[idx] += 0.1
+
+
+CASES = [
+    ("nan", nan_velocity, {}),
+    ("density_out_of_band", overdense, {}),
+    ("escaped_domain", far_away, {}),
+    ("wall_penetration", behind_the_floor, {}),
+    ("dt_bound", fast_flow, {"numerics.dt": 8.0e-4}),
+    ("particle_count_runaway", runaway_count, {}),
+    ("water_level_drift", leak, {}),
+    ("energy_growth", kick, {}),
+]
+
+
+def test_every_reason_code_is_covered():
+    assert sorted(code for code, _, _ in CASES) == sorted(REASONS)
+
+
+@pytest.mark.parametrize("code,fault,overrides", CASES, ids=[c for c, _, _ in CASES])
+def test_an_injected_fault_is_caught_with_its_code(code, fault, overrides):
+    sim, res = _run_with(fault, _still(**overrides), at=1.5 if code == "energy_growth" else T_INJECT)
+    assert res.status == "diverged", f"{code}: run {res.status}"
+    assert res.reason_code == code, res.reason
+    assert res.reason.startswith(REASONS[code])
+    assert res.t_end < 2.0  # caught within the averaging window of the slow checks
+
+
+def test_the_same_case_without_a_fault_completes():
+    for overrides in ({}, {"numerics.dt": 8.0e-4}):
+        res = Simulation(_still(**overrides, duration=2.0)).run()
+        assert res.status == "completed", res.reason
