@@ -18,10 +18,11 @@ Before timing, warm-up steps run so that compilation (or loading the Numba
 cache) is not counted; that time is reported apart as compile_s. The loop
 mirrors `Simulation.run`: gauges are sampled when due, at the case's rate.
 
-Pair evaluations count the neighbour-list entries the kernel passes visit per
-step: 2 evaluations x (density-gradient pass + force pass) over the fluid rows,
-plus 2 x 2 passes (MLS moments, interpolation) over the ghosts' mirror rows, so
-kernels of different support compare fairly.
+Pair evaluations: the (i, j) pairs with i a mobile particle and j any particle
+within the kernel support (3h Gaussian, 2h Wendland), counted at the start and
+the end of the timed steps, times 2 evaluations per step; so kernels of
+different support compare fairly, whatever list layout (full, half, Verlet
+skin) the engine uses internally.
 
 `--tiny` (CI): about 2,000 particles, a few steps, one thread count; it prints
 and asserts nothing about time.
@@ -90,11 +91,32 @@ def paper_stokes_spec(n_target: int):
 # ------------------------------------------------------------- measuring
 
 def memory_per_particle(sim) -> float:
-    """Bytes of the particle arrays and neighbour tables per particle (capacity included)."""
+    """Bytes of every array the simulation holds (particles with spare capacity, lists, buffers,
+    scene) per particle."""
+    seen: dict[int, int] = {}
+    for owner in (sim, sim.P, sim.nlist, sim.mlist, sim.scene, sim.grid):
+        for value in vars(owner).values():
+            if isinstance(value, np.ndarray):
+                seen[id(value)] = value.nbytes
+    return sum(seen.values()) / max(sim.P.n, 1)
+
+
+def support_pairs(sim) -> int:
+    """Directed pairs (i mobile, j any live particle, |r_ij| < support) in the current state."""
+    from engine.neighbors import CellGrid, NeighborList, bin_particles
+
     P = sim.P
-    arrays = [getattr(P, a) for a in vars(P) if isinstance(getattr(P, a), np.ndarray)]
-    arrays += [sim.nlist.nbr, sim.nlist.nnb, sim.mlist.nbr, sim.mlist.nnb]
-    return sum(a.nbytes for a in arrays) / max(P.n, 1)
+    n = P.n
+    grid = CellGrid(*sim.scene.bounds, cell=sim.rc)
+    cell_id = np.zeros(n, dtype=np.int64)
+    order = np.zeros(n, dtype=np.int64)
+    bin_particles(P.x, P.z, n, grid.x_lo, grid.z_lo, 1.0 / grid.cell, grid.ncx, grid.ncz, cell_id,
+                  grid.cell_start, grid.cursor, order)
+    kind = np.where(P.kind[:n] < 0, -99, P.kind[:n]).astype(P.kind.dtype)  # deleted particles (kind < 0) skipped
+    nl = NeighborList(n, int(math.pi * (sim.rc / sim.scene.dx) ** 2) + 16)
+    nl.build(P.x, P.z, P.ng, n, P.x, P.z, kind, -99, grid, order, sim.rc, True)
+    live = kind[P.ng:n] >= 0
+    return int(nl.nnb[P.ng:n][live].sum())
 
 
 def _advance(sim) -> None:
@@ -119,20 +141,19 @@ def measure(spec, threads: int, steps: int, warmup: int) -> dict:
     for k in sim.timings:
         sim.timings[k] = 0.0
     n_sum = 0
-    pairs = 0
+    pairs0 = support_pairs(sim)
     t0 = time.perf_counter()
     for _ in range(steps):
         _advance(sim)
-        P = sim.P
-        n_sum += P.n
-        pairs += 4 * int(sim.nlist.nnb[P.ng:P.n].sum()) + 4 * int(sim.mlist.nnb[:sim.scene.ng].sum())
+        n_sum += sim.P.n
     wall = time.perf_counter() - t0
+    pairs = 0.5 * (pairs0 + support_pairs(sim)) * 2 * steps  # two evaluations per step
     P = sim.P
     return {
         "particles": P.n, "fluid": int((P.kind[P.ng:P.n] == 0).sum()), "ghosts": P.ng, "threads": threads,
         "steps": steps, "wall_s": wall, "setup_s": setup_s, "compile_s": compile_s,
         "particle_steps_per_s": n_sum / wall, "pair_evals_per_s": pairs / wall,
-        "neighbours_mean": float(sim.nlist.nnb[P.ng:P.n].mean()), "dt": sim.t / max(sim.steps, 1),
+        "neighbours_mean": pairs / (2 * steps) / max(P.n - P.ng, 1), "dt": sim.t / max(sim.steps, 1),
         "bytes_per_particle": memory_per_particle(sim),
         "phases_s": {k: sim.timings.get(k, 0.0) for k in PHASES},
     }
@@ -186,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     scenes = ("still_water", "paper_stokes") if a.scene == "both" else (a.scene,)
     print(machine())
     print(f"warm-up {a.warmup} step(s) untimed; phases from Simulation.timings; "
-          "pair-evals = 4 x fluid list entries + 4 x mirror list entries per step")
+          "pair-evals = pairs (mobile i, any j) within the kernel support x 2 evaluations per step")
     for scene in scenes:
         for n in particles:
             spec = still_water_spec(n, a.dx) if scene == "still_water" else paper_stokes_spec(n)
