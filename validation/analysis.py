@@ -70,6 +70,7 @@ def analyse(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, mass: np.ndarray
     per_gauge = []
     for g, gauge in enumerate(spec.gauges):
         win = analysis_window(spec, gauge.x)
+        win = (win[0], min(win[1], t_end))  # a run that stopped early is analysed up to its end
         if win[1] - win[0] < 2 * w.period:
             per_gauge.append(None)
             continue
@@ -111,6 +112,7 @@ def reflection(spec: CaseSpec, times: np.ndarray, eta: np.ndarray) -> dict:
     xa, xb = spec.gauges[ia].x, spec.gauges[ib].x
     k = wavenumber(spec.wave.period, spec.water_depth)
     win = analysis_window(spec, xb)
+    win = (win[0], min(win[1], float(times[-1]) if times.size else 0.0))
     if win[1] - win[0] < 2 * spec.wave.period:
         return {"reflection_coefficient": None, "reflection_coefficient_reason": "analysis window too short"}
     try:
