@@ -80,7 +80,7 @@
     while (container.firstChild) container.removeChild(container.firstChild);
     const W = opts.width || 640;
     const H = opts.height || 280;
-    const m = { l: 62, r: 16, t: 14, b: 44 };
+    const m = { l: 62, r: 16, t: 26, b: 44 };  // the legend sits in the top margin, off the data
     const series = (opts.series || []).filter((s) => s && s.x && s.y && s.x.length);
     const xs = [].concat(...series.map((s) => s.x));
     const ys = [].concat(...series.map((s) => s.y));
@@ -150,8 +150,8 @@
       if (s.markers) {
         for (const [px, py] of pts) el("circle", { cx: px, cy: py, r: 3.5, fill: color, class: "marker" }, plot);
       }
-      const ly = m.t + 10 + i * 16;
-      const lx = m.l + pw - 150;
+      const ly = 12;
+      const lx = m.l + i * 150;
       el("line", { x1: lx, x2: lx + 22, y1: ly, y2: ly, stroke: color, "stroke-width": 2,
         "stroke-dasharray": s.dash ? "6 4" : "none" }, legend);
       text(legend, lx + 28, ly + 4, s.name || `series ${i + 1}`);
