@@ -12,7 +12,8 @@ markdown table row: MAE_a, MAE_p, K_r, drift, mass change, wall time, particle-s
 from __future__ import annotations
 
 import argparse
-import json
+import sys
+import time
 from pathlib import Path
 
 from workflows.runner import run_case
@@ -35,6 +36,19 @@ def row(spec, s) -> str:
             f"{s['status']} | {_pct(s.get('mae_a'))} | {_pct(s.get('mae_p'))} | {'–' if hr is None else f'{hr:.3f}'} | "
             f"{_pct(s.get('reflection_coefficient'))} | {_pct(drift)} | {_pct(s.get('mass_change_rel'))} | "
             f"{s['particles']} | {s['wall_time_s']:.0f} | {s['particle_steps_per_s']:.3g} |")
+
+
+def _progress_printer(label: str, every_s: float = 60.0):
+    last = [0.0]
+
+    def show(info: dict) -> None:
+        now = time.monotonic()
+        if now - last[0] >= every_s:
+            last[0] = now
+            print(f"# {label}: t = {info['t']:.2f} / {info['duration']:g} s, {info['particles']} particles, "
+                  f"{info['steps_per_s']:.0f} steps/s", file=sys.stderr, flush=True)
+
+    return show
 
 
 def main(argv=None) -> int:
@@ -60,7 +74,7 @@ def main(argv=None) -> int:
                 over["boundary"] = boundary
             spec = resolve(args.case, over)
             label = f"{spec.name}_{spec.boundary}_dx{dx:g}_T{spec.wave.period:g}_H{spec.wave.height:g}_{spec.duration:g}s"
-            summary = run_case(spec, Path(args.out) / label)
+            summary = run_case(spec, Path(args.out) / label, progress=_progress_printer(label))
             print(row(spec, summary), flush=True)
             (Path(args.out) / label / "row.md").write_text(row(spec, summary) + "\n")
     return 0

@@ -49,7 +49,18 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
             elif pressure_mode == 2:
                 p[i] = p[i] + dt * (-(c_w - u[i]) * dpdx_node[q] + w[i] * dpdz_node[q])
             else:
-                p[i] = p_node[q] + dpdx_node[q] * (x[i] - node_x[q]) + dpdz_node[q] * (z[i] - node_z[q])
+                # Extrapolation trusts only a full quadratic reconstruction's gradient, bounded by
+                # what a wave can have (|dP/dx| <= rho0 g, -2 rho0 g <= dP/dz <= 0); near the free
+                # surface (fallback orders) the gradient is hydrostatic. A free surface holds no
+                # tension: P >= 0 (a negative open-particle pressure drew fluid into the open zone).
+                gx = dpdx_node[q]
+                gz = dpdz_node[q]
+                if order_used[q] < 2:
+                    gx = 0.0
+                    gz = -rho0 * gravity
+                gx = min(max(gx, -rho0 * gravity), rho0 * gravity)
+                gz = min(max(gz, -2.0 * rho0 * gravity), 0.0)
+                p[i] = max(p_node[q] + gx * (x[i] - node_x[q]) + gz * (z[i] - node_z[q]), 0.0)
         else:
             w[i] = 0.0  # no fluid around the node: the particle is above the water
         rho[i] = rho0 + p[i] * inv_c2
