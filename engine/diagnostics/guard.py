@@ -52,7 +52,6 @@ ENERGY_OVER_SETTLING = 4.0  # still water: afterwards KE <= 4 x the peak of the 
 # ... and never flagged below 1e-4 x the water's potential energy rho g d^2 L/2: that is an rms speed of 1 % of
 # sqrt(g d), the still-water acceptance bound on the largest speed (tests/test_still_water.py)
 ENERGY_FLOOR_OVER_PE = 1e-4
-ENERGY_SETTLING_CAP_OVER_PE = 1e-2  # during the settling: an rms speed of 10 % of sqrt(g d) is no settling
 
 
 class PhysicsGuard:
@@ -71,7 +70,8 @@ class PhysicsGuard:
       energy in KE: the bound is six times the expected). In still water nothing drives the flow after the
       lattice settles: past the first second KE may not exceed 4 x the peak of that settling (or a floor of
       1e-4 of the water's potential energy rho g d^2 L/2, an rms speed of 1 % of sqrt(g d), whichever is
-      larger); during that second, not 1e-2 of it (an rms speed of 10 % of sqrt(g d)).
+      larger). During the settling there is no reference: a blow-up then is left to the per-step checks
+      (density band, NaN, walls), which catch it within a few steps.
     """
 
     def __init__(self, sim):
@@ -94,10 +94,9 @@ class PhysicsGuard:
         else:
             self.window_s = 1.0
             self.level_bound = LEVEL_DRIFT_OVER_D * d
-        potential = 0.5 * self.rho0 * g * d * d * lay.length
-        self.energy_floor = ENERGY_FLOOR_OVER_PE * potential
+        self.energy_floor = ENERGY_FLOOR_OVER_PE * 0.5 * self.rho0 * g * d * d * lay.length
         if not self.wave:
-            self.energy_bound = ENERGY_SETTLING_CAP_OVER_PE * potential  # until the settling is over
+            self.energy_bound = math.inf  # set once the settling is over
         self.volume0 = math.nan
         self.settle_peak = 0.0
         self._vol: list[float] = []  # volumes over the current averaging window
@@ -142,13 +141,11 @@ class PhysicsGuard:
         if not self.wave:
             if t <= SETTLING_S + 1e-9:
                 self.settle_peak = max(self.settle_peak, ke)
-            else:
-                self.energy_bound = max(ENERGY_OVER_SETTLING * self.settle_peak, self.energy_floor)
+                return None
+            self.energy_bound = max(ENERGY_OVER_SETTLING * self.settle_peak, self.energy_floor)
         if ke > self.energy_bound:
             if self.wave:
                 ref = f"{ENERGY_OVER_INCIDENT:g} x the incident wave energy"
-            elif t <= SETTLING_S + 1e-9:
-                ref = "the settling cap (rms speed 10 % of sqrt(g d))"
             else:
                 ref = f"max({ENERGY_OVER_SETTLING:g} x the settling peak {self.settle_peak:.3g} J/m, floor)"
             return ("energy_growth", f"kinetic energy {ke:.4g} J/m over the fluid zone > {ref} = {self.energy_bound:.4g} J/m")

@@ -30,28 +30,27 @@ class StabilityCase:
 
 MUST_FAIL = [
     StabilityCase("cfl_2_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 2.0},
-                  code="energy_growth", t_fail=0.08,
-                  why="CFL 2, ten times the default: rms speed 0.37 m/s by 0.08 s, caught before the density "
-                      "band (broken at 0.10 s)"),
+                  code="density_out_of_band", t_fail=0.1045, why="CFL 2, ten times the default 0.2"),
     StabilityCase("cfl_1.5_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 1.5},
-                  code="energy_growth", t_fail=0.14, why="CFL 1.5 (density band broken at 0.17 s)"),
+                  code="density_out_of_band", t_fail=0.1707, why="CFL 1.5"),
     StabilityCase("cfl_1_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 1.0},
-                  code="energy_growth", t_fail=0.62,
-                  why="CFL 1: grows slowly; the settling KE cap catches it before density or walls do"),
+                  code="wall_penetration", t_fail=0.792,
+                  why="CFL 1: the lattice shakes apart more slowly and throws a particle through a wall"),
     StabilityCase("cfl_1.5_stokes", "paper-stokes", {"resolution.dx": 0.04, "duration": 3.0, "numerics.cfl": 1.5},
                   code="energy_growth", t_fail=0.14, why="CFL 1.5 in the open wave tank"),
     StabilityCase("fixed_dt_fast_flow", "paper-stokes", {"resolution.dx": 0.04, "duration": 4.0, "numerics.dt": 6.45e-4},
                   code="dt_bound", t_fail=1.3129,
                   why="fixed dt = 0.298 h/c0 (accepted) breaks 0.3 h/(c0 + |u|max) once the wave flows at 0.18 m/s"),
-    StabilityCase("relaxation_tenth_wavelength", "paper-stokes",
-                  {"resolution.dx": 0.04, "duration": 4.0, "boundary": "relaxation_only",
-                   "tank.relaxation_length": TENTH, **SHORT_TANK},
-                  code="wall_penetration", t_fail=2.04,
-                  why="relaxation_only (walls behind the zones) with zones L/10 long: fluid crosses a wall"),
     StabilityCase("delta0_steep_wave", "paper-stokes",
-                  {"resolution.dx": 0.04, "duration": 6.0, "numerics.delta": 0.0, "wave.height": 0.24},
-                  code="density_out_of_band", t_fail=2.3864, slow=True,
-                  why="delta = 0 with H = 0.24 m (H/L = 0.117, 90 % of Miche's limit): density noise at the outflow"),
+                  {"resolution.dx": 0.04, "duration": 8.0, "numerics.delta": 0.0, "wave.height": 0.18},
+                  code="density_out_of_band", t_fail=4.7181, slow=True,
+                  why="delta = 0 with H = 0.18 m (H/L = 0.088, 68 % of Miche's limit); with delta = 0.1 the "
+                      "same wave runs 10 s (steep_wave_delta0.1)"),
+    StabilityCase("delta0_long_run", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 20.0, "numerics.delta": 0.0},
+                  code="density_out_of_band", t_fail=11.8754, slow=True,
+                  why="delta = 0 with the paper's wave (H = 0.1 m) over a long run: the density at the inflow "
+                      "surface corner leaves its band at 11.9 s"),
     StabilityCase("open_only_steep_wave", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 8.0, "boundary": "open_only", "wave.height": 0.24,
                    **ONE_WAVELENGTH_TANK},
@@ -68,10 +67,37 @@ MUST_FAIL = [
 MUST_SURVIVE = [
     StabilityCase("cfl_0.6_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 0.6},
                   status="completed", why="control of the CFL cases: 3 x the default CFL still runs"),
+    StabilityCase("fixed_dt_within_bound", "paper-stokes", {"resolution.dx": 0.04, "duration": 1.8, "numerics.dt": 5.5e-4},
+                  status="completed", why="control of fixed_dt_fast_flow: dt = 0.254 h/c0 stays within the bound "
+                                          "past the time (1.31 s) the other breaks it"),
+    StabilityCase("steep_wave_delta0.1", "paper-stokes", {"resolution.dx": 0.04, "duration": 10.0, "wave.height": 0.18},
+                  status="completed", slow=True, why="control of delta0_steep_wave"),
+    StabilityCase("paper_stokes_20s_dx0.04", "paper-stokes", {"resolution.dx": 0.04, "duration": 20.0},
+                  status="completed", slow=True, why="control of delta0_long_run and open_relaxation_tenth_wavelength"),
     StabilityCase("paper_stokes_60s_dx0.02", "paper-stokes", {"resolution.dx": 0.02, "duration": 60.0},
                   status="completed", slow=True, why="the paper's Stokes case, 60 s at dx0 = 0.02 m"),
     StabilityCase("still_water_60s_dx0.02", "still-water", {"resolution.dx": 0.02, "duration": 60.0},
                   status="completed", slow=True, why="water at rest for 60 s at dx0 = 0.02 m"),
 ]
 
-ALL = {c.name: c for c in MUST_FAIL + MUST_SURVIVE}
+
+# Settings found to fail that are not in the suite's must-fail list: they fail whatever the parameter the
+# issue meant to vary, so they test the boundary variant, not the guard. Run with tests.stability.table.
+FOUND = [
+    StabilityCase("relaxation_only_tenth_wavelength", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 4.0, "boundary": "relaxation_only",
+                   "tank.relaxation_length": TENTH, **SHORT_TANK},
+                  code="wall_penetration", t_fail=2.04,
+                  why="a splash at the wavemaker wall (x = -0.02 m, z = +0.10 m, u = -2.5, w = +3.5 m/s)"),
+    StabilityCase("relaxation_only_default", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 6.0, "boundary": "relaxation_only"},
+                  code="wall_penetration", t_fail=2.0492,
+                  why="the same with zones one wavelength long: the zone length is not the cause"),
+    StabilityCase("open_only_gentle_wave", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 8.0, "boundary": "open_only", **ONE_WAVELENGTH_TANK},
+                  code="wall_penetration", t_fail=5.046,
+                  why="open_only with H = 0.1 m also fails: a particle 2.2 cm under the floor at the inflow "
+                      "boundary (x = 0.004 m, w = -0.46 m/s)"),
+]
+
+ALL = {c.name: c for c in MUST_FAIL + MUST_SURVIVE + FOUND}

@@ -2,6 +2,7 @@
 
     NUMBA_NUM_THREADS=1 python -m tests.stability.table                 # the quick (CI) cases
     NUMBA_NUM_THREADS=1 python -m tests.stability.table --slow          # the slow ones as well
+    NUMBA_NUM_THREADS=1 python -m tests.stability.table --found         # and the failing settings found
     NUMBA_NUM_THREADS=1 python -m tests.stability.table NAME [NAME ...] # chosen cases (tests/stability/cases.py)
 
 One markdown row per case: expected and observed status / reason code, simulated time of the stop, the
@@ -17,7 +18,7 @@ import time
 
 from engine.cases import builtin_spec
 from engine.simulation import Simulation
-from tests.stability.cases import ALL
+from tests.stability.cases import ALL, FOUND
 
 
 def run_case(case) -> dict:
@@ -48,9 +49,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*")
     ap.add_argument("--slow", action="store_true", help="include the slow cases")
+    ap.add_argument("--found", action="store_true", help="include the failing settings outside the suite (FOUND)")
     ap.add_argument("--json", help="also write the rows to this file")
     args = ap.parse_args(argv)
-    names = args.names or [n for n, c in ALL.items() if args.slow or not c.slow]
+    found = {c.name for c in FOUND}
+    names = args.names or [n for n, c in ALL.items() if (args.slow or not c.slow) and (args.found or n not in found)]
     unknown = [n for n in names if n not in ALL]
     if unknown:
         print(f"unknown case(s) {unknown}; known: {', '.join(ALL)}", file=sys.stderr)
