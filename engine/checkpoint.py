@@ -13,8 +13,12 @@ one, so its gauges agree to the last digit (tests/test_checkpoint.py). That need
 fields: the Verlet lists are rebuilt only when some particle has moved skin/2, so between rebuilds the
 lists (and the cell binning that gauges and open-zone nodes search) are those of an earlier time, and the
 order of neighbours fixes the order of every floating-point sum. A state therefore also holds
-the neighbour lists (`nlist`, `mlist`), the cell binning and the rebuild flag. Scratch arrays (rates,
-predictor copies, pair caches) are stored with the particle fields, being cheap and harmless.
+the neighbour lists (`nlist`, `mlist`), the cell binning, the row blocks of the pair passes (`bounds`, set
+at each rebuild from the thread count) and the rebuild flag. Scratch arrays that are particle fields (rates,
+predictor copies) travel with the fields; the pair cache and the per-block buffers, refilled by every
+evaluation, are only reallocated.
+
+A state also names the engine version and the resolved case; `load_state` refuses a state of another.
 
 Schedules: the sampler's and each observer's next time are restored by name. An observer shortens steps to
 land on its times, so a state saved with an observer the fresh simulation lacks would not resume exactly:
@@ -72,6 +76,7 @@ def state_dict(sim) -> dict:
     n, ng = int(P.n), int(P.ng)
     st: dict = {
         "format": FORMAT_VERSION,
+        "engine": _engine_version(),
         "case": sim.spec.model_dump_json(),
         "t": float(sim.t),
         "steps": int(sim.steps),
@@ -135,6 +140,12 @@ def elapsed_wall_s(sim) -> float:
     return sim.wall_before_s if wall0 is None else time.perf_counter() - wall0
 
 
+def _engine_version() -> str:
+    import engine
+
+    return str(engine.__version__)
+
+
 def _numba_threads() -> int:
     try:
         import numba
@@ -149,7 +160,7 @@ def _scalar(v):
     return np.asarray(v).item()
 
 
-REQUIRED = ("format", "case", "t", "steps", "n", "ng", "n_initial", "rebuild_needed", "rebuilds", "umax", "amax",
+REQUIRED = ("format", "engine", "case", "t", "steps", "n", "ng", "n_initial", "rebuild_needed", "rebuilds", "umax", "amax",
             "dt_sum", "n_sum", "wall_time_s", "bin.cell_start", "bin.sorted_idx", "nlist.nbr", "nlist.nnb",
             "mlist.nbr", "mlist.nnb", "sampler.next_time", "observers") + tuple(f"samples.{k}" for k in SAMPLE_KEYS)
 
@@ -170,6 +181,8 @@ def check_compatible(sim, state: dict) -> None:
     fmt = int(_scalar(state["format"]))
     if fmt != FORMAT_VERSION:
         raise ValueError(f"checkpoint format {fmt} is not {FORMAT_VERSION}")
+    if str(_scalar(state["engine"])) != _engine_version():
+        raise ValueError(f"checkpoint is of engine {_scalar(state['engine'])}, this is {_engine_version()}")
     if str(_scalar(state["case"])) != sim.spec.model_dump_json():
         raise ValueError("checkpoint is of another case (its resolved spec differs)")
     if int(_scalar(state["ng"])) != sim.P.ng:
