@@ -25,11 +25,14 @@ def blend_factor(chi, beta):
 
 @njit(parallel=True, cache=True)
 def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_target,
-               height, period, depth, k, order, t_ramp, beta):
+               height, period, depth, k, order, t_ramp, beta, wall_taper):
     """Blend u of fluid particles with 0 <= chi <= 1, chi = direction * (x_edge - x) / length.
 
     direction = +1 for R1 (the zone lies at x < x_edge), -1 for R2 (x > x_edge).
     wave_target: 1 blends towards the incident wave, 0 towards still water.
+    wall_taper > 0: a wall stands at the zone's outer end (relaxation_only); the target
+    velocity is tapered linearly to zero over that distance from it, or it would drive
+    particles through the wall.
     """
     for i in prange(first, n):
         if kind[i] != FLUID:
@@ -41,4 +44,6 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
         ut = 0.0
         if wave_target:
             ut, _ = velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
+            if wall_taper > 0.0:
+                ut *= min((1.0 - chi) * length / wall_taper, 1.0)
         u[i] = a * u[i] + (1.0 - a) * ut

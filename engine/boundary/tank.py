@@ -65,10 +65,12 @@ class WaveBoundary:
         sim, P = self.sim, self.sim.P
         if self.relax:
             L = self.lay.relaxation_length
-            relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA)
+            taper_in = 0.0 if self.inflow else 3.0 * sim.h  # a wall behind R1 (relaxation_only)
+            taper_out = 0.0 if self.outflow else 3.0 * sim.h
+            relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA, taper_in)
             if self.has_r2:
                 relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, self.lay.length - L, L, -1.0,
-                           self.r2_wave_target, *self.wave, BETA)
+                           self.r2_wave_target, *self.wave, BETA, taper_out)
         if self.inflow or self.outflow:
             self._species(t)
             self._top_layers(t)
