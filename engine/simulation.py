@@ -93,7 +93,7 @@ class Particles:
     def fluid_mass(self, x_lo: float, x_hi: float) -> float:
         s = slice(self.ng, self.n)
         sel = (self.kind[s] == FLUID) & (self.x[s] >= x_lo) & (self.x[s] <= x_hi)
-        return float(self.m[s][sel].sum())
+        return math.fsum(self.m[s][sel])  # exactly rounded: independent of the particles' order
 
 
 # ------------------------------------------------------------------ schedules
