@@ -17,13 +17,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 SCRIPT = r"""
-import json
+import json, sys
+from numba.core.dispatcher import Dispatcher
 from engine.cases import builtin_spec
 from engine.simulation import Simulation
-from engine.diagnostics import gauges, guard
-from engine.kernels import density_gradient, forces, ghosts, smoothing, mls
-from engine import integrators, neighbors
-from engine.scene import walls
 
 spec = builtin_spec("still-water", {
     "water_depth": 0.2, "tank.length": 0.2, "resolution.dx": 0.02, "duration": 0.01,
@@ -31,17 +28,16 @@ spec = builtin_spec("still-water", {
 })
 res = Simulation(spec).run()
 assert res.status == "completed", res.reason
-kernels = {
-    "fluid_rates": forces.fluid_rates, "density_gradient": density_gradient.density_gradient,
-    "update_ghosts": ghosts.update_ghosts, "linear_mls_weights": mls.linear_mls_weights,
-    "kernel_w": smoothing.kernel_w, "kernel_f": smoothing.kernel_f,
-    "bin_particles": neighbors.bin_particles, "build_list": neighbors.build_list,
-    "save_state": integrators.save_state, "predictor": integrators.predictor, "corrector": integrators.corrector,
-    "field_extremes": guard.field_extremes, "surface_levels": gauges.surface_levels,
-    "probe_values": gauges.probe_values, "count_behind_walls": walls.count_behind_walls,
-}
-print(json.dumps({name: {"hits": sum(d.stats.cache_hits.values()), "misses": sum(d.stats.cache_misses.values()),
-                         "signatures": len(d.signatures)} for name, d in kernels.items()}))
+# every njit kernel of the engine that this process used (wrappers and kernels alike: found by type)
+stats = {}
+for modname, mod in list(sys.modules.items()):
+    if not (modname == "engine" or modname.startswith("engine.")):
+        continue
+    for name, obj in vars(mod).items():
+        if isinstance(obj, Dispatcher) and obj.__module__ == modname and obj.signatures:
+            st = obj.stats
+            stats[f"{modname}.{name}"] = {"hits": sum(st.cache_hits.values()), "misses": sum(st.cache_misses.values())}
+print(json.dumps(stats))
 """
 
 
@@ -57,11 +53,9 @@ def _run() -> dict:
 def test_second_process_compiles_nothing():
     _run()  # the first process may compile (fresh checkout, edited sources) and fills the cache
     stats = _run()
-    used = {name: s for name, s in stats.items() if s["signatures"]}
-    # the kernels a step calls directly, and ones only inlined into others (kernel_w/f, MLS weights), are
-    # loaded from disk or compiled into their callers' cached code
-    for name in ("fluid_rates", "density_gradient", "update_ghosts", "bin_particles", "build_list", "predictor",
-                 "corrector", "field_extremes", "surface_levels", "probe_values", "count_behind_walls"):
-        assert name in used, f"{name} was not called by the tiny run"
-    recompiled = {name: s for name, s in used.items() if s["misses"] or not s["hits"]}
+    # the passes of a step: each of these modules has at least one kernel that the run called
+    for module in ("engine.kernels.forces", "engine.kernels.density_gradient", "engine.kernels.ghosts",
+                   "engine.neighbors", "engine.integrators", "engine.diagnostics.gauges", "engine.diagnostics.guard"):
+        assert any(name.startswith(module + ".") for name in stats), f"no kernel of {module} ran: {sorted(stats)}"
+    recompiled = {name: s for name, s in stats.items() if s["misses"] or not s["hits"]}
     assert not recompiled, f"recompiled in the second process: {recompiled}"
