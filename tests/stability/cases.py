@@ -42,26 +42,21 @@ MUST_FAIL = [
                   code="dt_bound", t_fail=1.3129,
                   why="fixed dt = 0.298 h/c0 (accepted) breaks 0.3 h/(c0 + |u|max) once the wave flows at 0.18 m/s"),
     StabilityCase("delta0_steep_wave", "paper-stokes",
-                  {"resolution.dx": 0.04, "duration": 8.0, "numerics.delta": 0.0, "wave.height": 0.18},
-                  code="density_out_of_band", t_fail=4.7181, slow=True,
+                  {"resolution.dx": 0.04, "duration": 10.0, "numerics.delta": 0.0, "wave.height": 0.18},
+                  code="density_out_of_band", t_fail=7.130, slow=True,
                   why="delta = 0 with H = 0.18 m (H/L = 0.088, 68 % of Miche's limit); with delta = 0.1 the "
                       "same wave runs 10 s (steep_wave_delta0.1)"),
-    StabilityCase("delta0_long_run", "paper-stokes",
-                  {"resolution.dx": 0.04, "duration": 20.0, "numerics.delta": 0.0},
-                  code="density_out_of_band", t_fail=11.8754, slow=True,
-                  why="delta = 0 with the paper's wave (H = 0.1 m) over a long run: the density at the inflow "
-                      "surface corner leaves its band at 11.9 s"),
     StabilityCase("open_only_steep_wave", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 8.0, "boundary": "open_only", "wave.height": 0.24,
                    **ONE_WAVELENGTH_TANK},
-                  code="wall_penetration", t_fail=3.7053, slow=True,
+                  code="wall_penetration", t_fail=3.756, slow=True,
                   why="open_only (no relaxation zone, so tank.relaxation_length does not apply) with "
                       "H = 0.24 m in a one-wavelength tank: fluid crosses the floor"),
     StabilityCase("open_relaxation_tenth_wavelength", "paper-stokes",
-                  {"resolution.dx": 0.04, "duration": 20.0, "tank.relaxation_length": TENTH, **SHORT_TANK},
-                  code="density_out_of_band", t_fail=14.6257, slow=True,
-                  why="open_relaxation with zones L/10 long: the mean level falls (-2.4 cm by 14.6 s), then "
-                      "the density at the inflow surface leaves its band"),
+                  {"resolution.dx": 0.04, "duration": 40.0, "tank.relaxation_length": TENTH, **SHORT_TANK},
+                  code="water_level_drift", t_fail=29.38, slow=True,
+                  why="open_relaxation with zones L/10 long: the tank drains, the period-mean level falls by "
+                      "0.5 H (5 cm) at 29.4 s"),
 ]
 
 MUST_SURVIVE = [
@@ -73,7 +68,7 @@ MUST_SURVIVE = [
     StabilityCase("steep_wave_delta0.1", "paper-stokes", {"resolution.dx": 0.04, "duration": 10.0, "wave.height": 0.18},
                   status="completed", slow=True, why="control of delta0_steep_wave"),
     StabilityCase("paper_stokes_20s_dx0.04", "paper-stokes", {"resolution.dx": 0.04, "duration": 20.0},
-                  status="completed", slow=True, why="control of delta0_long_run and open_relaxation_tenth_wavelength"),
+                  status="completed", slow=True, why="control of open_relaxation_tenth_wavelength"),
     StabilityCase("paper_stokes_60s_dx0.02", "paper-stokes", {"resolution.dx": 0.02, "duration": 60.0},
                   status="completed", slow=True, why="the paper's Stokes case, 60 s at dx0 = 0.02 m"),
     StabilityCase("still_water_60s_dx0.02", "still-water", {"resolution.dx": 0.02, "duration": 60.0},
@@ -81,8 +76,9 @@ MUST_SURVIVE = [
 ]
 
 
-# Settings found to fail that are not in the suite's must-fail list: they fail whatever the parameter the
-# issue meant to vary, so they test the boundary variant, not the guard. Run with tests.stability.table.
+# Settings tried that are not in the suite: the first three fail whatever the parameter the issue meant to
+# vary (so they test the boundary variant, not the guard); the last no longer fails. Run with
+# `python -m tests.stability.table --found`.
 FOUND = [
     StabilityCase("relaxation_only_tenth_wavelength", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 4.0, "boundary": "relaxation_only",
@@ -95,9 +91,14 @@ FOUND = [
                   why="the same with zones one wavelength long: the zone length is not the cause"),
     StabilityCase("open_only_gentle_wave", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 8.0, "boundary": "open_only", **ONE_WAVELENGTH_TANK},
-                  code="wall_penetration", t_fail=5.046,
+                  code="wall_penetration", t_fail=4.975,
                   why="open_only with H = 0.1 m also fails: a particle 2.2 cm under the floor at the inflow "
-                      "boundary (x = 0.004 m, w = -0.46 m/s)"),
+                      "boundary (x = 0.004 m, w = -0.46 m/s; located before 639ab23, at 5.046 s)"),
+    StabilityCase("delta0_paper_wave_20s", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 20.0, "numerics.delta": 0.0},
+                  status="completed",
+                  why="delta = 0 with the paper's wave (H = 0.1 m) over 20 s: diverged (density, 11.9 s) before "
+                      "the open-pressure change of 639ab23, completes after it: not a must-fail case"),
 ]
 
 ALL = {c.name: c for c in MUST_FAIL + MUST_SURVIVE + FOUND}
