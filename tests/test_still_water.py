@@ -101,10 +101,8 @@ def test_the_hydrostatic_profile_extrapolates_to_rho0_g_d(run):
     assert abs((intercept - slope * D) / (RHO0 * G * D) - 1) < 0.02
 
 
-@pytest.mark.xfail(reason="the engine's Shepard probe skips ghosts: at z = -d + dx/2 it reads ~0.974 rho0 g d "
-                   "(even an exact hydrostatic field gives 0.98 there); see test_bottom_pressure_at_the_wall",
-                   strict=False)
 def test_floor_probe_reads_rho0_g_d(run):
+    """Probes include the wall ghosts in their Shepard sum (without them this probe read 0.974)."""
     spec, _, res, _, _ = run
     k = [p.name for p in spec.probes].index("floor")
     ratio = np.nanmean(res.pressure[_last_second(res), k]) / (RHO0 * G * D)

@@ -12,8 +12,10 @@ from engine.kernels.smoothing import kernel_w
 
 
 @njit(cache=True)
-def _fraction(xq, zq, x, z, m, rho, kind, cell_start, sorted_idx, x_lo, z_lo, inv_cell, ncx, ncz, h, kernel, field):
-    """(sum V W, sum V W field) over non-wall particles around (xq, zq)."""
+def _fraction(xq, zq, x, z, m, rho, kind, cell_start, sorted_idx, x_lo, z_lo, inv_cell, ncx, ncz, h, kernel, field,
+              with_walls=False):
+    """(sum V W, sum V W field) over the particles around (xq, zq): fluid and open ones, and the
+    wall ghosts too when with_walls (a probe next to a wall would read low without them)."""
     cx = int((xq - x_lo) * inv_cell)
     cz = int((zq - z_lo) * inv_cell)
     s = 0.0
@@ -23,7 +25,7 @@ def _fraction(xq, zq, x, z, m, rho, kind, cell_start, sorted_idx, x_lo, z_lo, in
             c = ix * ncz + iz
             for k in range(cell_start[c], cell_start[c + 1]):
                 j = sorted_idx[k]
-                if kind[j] == WALL or kind[j] == DEAD:
+                if kind[j] == DEAD or (kind[j] == WALL and not with_walls):
                     continue
                 wv = kernel_w((xq - x[j]) ** 2 + (zq - z[j]) ** 2, h, kernel) * m[j] / rho[j]
                 s += wv
@@ -52,8 +54,8 @@ def surface_levels(xg, z_from, z_to, dz, x, z, m, rho, kind, cell_start, sorted_
 @njit(cache=True)
 def probe_values(xp, zp, x, z, m, rho, kind, field, cell_start, sorted_idx,
                  x_lo, z_lo, inv_cell, ncx, ncz, h, kernel, out):
-    """Shepard-normalised field (pressure) at each probe."""
+    """Shepard-normalised field (pressure) at each probe, ghosts included."""
     for q in range(xp.shape[0]):
         s, sf = _fraction(xp[q], zp[q], x, z, m, rho, kind, cell_start, sorted_idx,
-                          x_lo, z_lo, inv_cell, ncx, ncz, h, kernel, field)
+                          x_lo, z_lo, inv_cell, ncx, ncz, h, kernel, field, True)
         out[q] = sf / s if s > 1e-12 else float("nan")
