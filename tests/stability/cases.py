@@ -76,19 +76,23 @@ MUST_SURVIVE = [
 ]
 
 
-# Settings tried that are not in the suite: the first three fail whatever the parameter the issue meant to
-# vary (so they test the boundary variant, not the guard); the last no longer fails. Run with
+# Settings tried that are not in the suite's lists: the relaxation_only ones failed at any zone length until
+# ad3d0bf and now run 30 s; open_only fails with a gentle wave too (so it tests the variant, not the
+# guard); delta = 0 with the paper's wave no longer fails in 20 s. Run with
 # `python -m tests.stability.table --found`.
 FOUND = [
     StabilityCase("relaxation_only_tenth_wavelength", "paper-stokes",
-                  {"resolution.dx": 0.04, "duration": 4.0, "boundary": "relaxation_only",
+                  {"resolution.dx": 0.04, "duration": 30.0, "boundary": "relaxation_only",
                    "tank.relaxation_length": TENTH, **SHORT_TANK},
-                  code="wall_penetration", t_fail=2.04,
-                  why="a splash at the wavemaker wall (x = -0.02 m, z = +0.10 m, u = -2.5, w = +3.5 m/s)"),
+                  status="completed",
+                  why="wall_penetration at 2.04 s (a splash at the wavemaker wall, x = -0.02 m, z = +0.10 m, "
+                      "u = -2.5, w = +3.5 m/s) before ad3d0bf tapered the target velocity at the wall; "
+                      "completes 30 s after it (KE 5.7 / 75 J/m)"),
     StabilityCase("relaxation_only_default", "paper-stokes",
-                  {"resolution.dx": 0.04, "duration": 6.0, "boundary": "relaxation_only"},
-                  code="wall_penetration", t_fail=2.0492,
-                  why="the same with zones one wavelength long: the zone length is not the cause"),
+                  {"resolution.dx": 0.04, "duration": 30.0, "boundary": "relaxation_only"},
+                  status="completed",
+                  why="the same with zones one wavelength long: wall_penetration at 2.049 s before ad3d0bf, "
+                      "completes 30 s after it (KE 28 / 71 J/m)"),
     StabilityCase("open_only_gentle_wave", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 8.0, "boundary": "open_only", **ONE_WAVELENGTH_TANK},
                   code="wall_penetration", t_fail=4.975,
