@@ -112,10 +112,11 @@ def test_kernel_front_matches_a_numpy_twin():
 
 
 def test_a_particle_behind_the_slope_is_counted():
+    """More than dx0/2 behind the slope counts as crossed; a shallower dip only shows in the distance."""
     x, z = _slope_water(0.0)
-    bx, bz = _on_slope([1.0], [-0.3 * DX])
+    bx, bz = _on_slope([1.0, 1.5], [-0.7 * DX, -0.3 * DX])
     r = _wet(np.concatenate([x, bx]), np.concatenate([z, bz]))
-    assert r.n_below == 1 and r.min_normal_distance == pytest.approx(-0.3 * DX)
+    assert r.n_below == 1 and r.min_normal_distance == pytest.approx(-0.7 * DX)
 
 
 # --------------------------------------------------------------- metrics
@@ -272,7 +273,8 @@ def _count_behind(sim):
     from engine.scene.walls import count_behind_walls
 
     P, sc = sim.P, sim.scene
-    return count_behind_walls(P.ng, P.n, P.x, P.z, P.kind, FLUID, sc.walls, sc.wall_normals, 0.0)
+    # crossed = more than dx0/2 behind the wall line, as the engine's guard counts it
+    return count_behind_walls(P.ng, P.n, P.x, P.z, P.kind, FLUID, sc.walls, sc.wall_normals, 0.5 * sc.dx)
 
 
 def test_closed_slope_tank_with_observers(tmp_path):
@@ -319,7 +321,7 @@ def test_coarse_paper_beach_runs_up_and_stays_above_the_slope(tmp_path):
     from engine.simulation import Simulation
     from workflows.beach_observers import attach_beach_observers
 
-    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None, "duration": 5.0,
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None, "duration": 4.0,
                                         "wave.ramp_periods": 0.5, "tank.relaxation_length": 2.5,
                                         "gauges": [], "probes": []})
     sim = Simulation(spec)

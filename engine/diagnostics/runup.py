@@ -57,7 +57,7 @@ class RunupSample(NamedTuple):
     z_particle: float  # run-up elevation from the highest wet particle (m); NaN if none
     x_particle: float
     min_normal_distance: float  # smallest nd of a fluid particle over the slope (m); <0: crossed
-    n_below: int  # fluid particles behind the slope surface
+    n_below: int  # fluid particles more than dx0/2 behind the slope surface (crossed it)
 
 
 def slope_geometry(layout) -> SlopeGeometry:
@@ -115,7 +115,7 @@ def _runup(first, n, x, z, m, rho, kind, toe_x, toe_z, tan_beta, s_top,
         if kind[i] == FLUID and 0.0 <= s <= s_top:
             if nd < min_nd:
                 min_nd = nd
-            if nd < 0.0:
+            if nd < -0.5 * dx0:  # crossed, as the divergence guard counts it (dx0/2 behind)
                 n_below += 1
         cs[c] = s
         cn[c] = nd
