@@ -26,14 +26,13 @@ from typing import Any, Callable, Literal
 
 import numpy as np
 import xarray as xr
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 import engine
 from engine.case import NAME_PATTERN, CaseSpec, format_validation_error
 from validation import charts, convergence, report
 from workflows.netcdf import write_atomic_bytes, write_netcdf_atomic
-from workflows.specs import SpecError, load_case_data, resolve
+from workflows.specs import SpecError, load_case_data, read_mapping_file, resolve
 from workflows.store import Store
 
 BOUNDARY_VARIANTS = ("open_relaxation", "relaxation_only", "open_only")
@@ -135,13 +134,7 @@ def load_campaign(data_or_path: dict | str | Path) -> CampaignSpec:
         path = Path(data_or_path)
         if not path.is_file():
             raise SpecError(f"campaign file {path}: not found")
-        try:
-            text = path.read_text(encoding="utf-8")
-            data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-        except (UnicodeDecodeError, json.JSONDecodeError, yaml.YAMLError) as e:
-            raise SpecError(f"campaign file {path}: cannot be parsed ({str(e).splitlines()[0]})") from None
-        if not isinstance(data, dict):
-            raise SpecError(f"campaign file {path}: must hold a mapping (name, kind, case, ...)")
+        data = read_mapping_file(path, "campaign", "(name, kind, case, ...)")
     try:
         return CampaignSpec.model_validate(data)
     except ValidationError as e:

@@ -30,6 +30,18 @@ def parse_sets(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def read_mapping_file(path: Path, what: str, expected: str) -> dict:
+    """A YAML or JSON file (by suffix) holding a mapping; SpecError with one line otherwise."""
+    try:
+        text = path.read_text(encoding="utf-8")
+        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (UnicodeDecodeError, json.JSONDecodeError, yaml.YAMLError) as e:
+        raise SpecError(f"{what} file {path}: cannot be parsed ({str(e).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise SpecError(f"{what} file {path}: must hold a mapping {expected}")
+    return data
+
+
 def load_case_data(case: str) -> dict:
     """A built-in name, or a YAML/JSON file."""
     if case in BUILTIN:
@@ -37,14 +49,7 @@ def load_case_data(case: str) -> dict:
     path = Path(case)
     if not path.is_file():
         raise SpecError(f"case '{case}': neither a built-in case ({', '.join(sorted(BUILTIN))}) nor a file")
-    try:
-        text = path.read_text(encoding="utf-8")
-        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-    except (UnicodeDecodeError, json.JSONDecodeError, yaml.YAMLError) as e:
-        raise SpecError(f"case file {path}: cannot be parsed ({str(e).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise SpecError(f"case file {path}: must hold a mapping of case fields")
-    return data
+    return read_mapping_file(path, "case", "of case fields")
 
 
 def resolve(case: str | dict | CaseSpec, overrides: dict[str, Any] | None = None) -> CaseSpec:
