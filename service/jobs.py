@@ -39,6 +39,7 @@ from engine.case import CaseSpec
 from service.core.config import Settings
 from service.registry import FINISHED, TERMINAL, Registry, RunRecord, StudyRecord
 from workflows.store import Store
+from workflows.tasks import event_publisher
 
 log = logging.getLogger("wavetank.jobs")
 
@@ -81,32 +82,6 @@ def _task_cancelled() -> Callable[[], bool]:
     return should_stop
 
 
-def _progress_publisher(key: str, min_interval_s: float = 1.0) -> Callable[[dict], None] | None:
-    try:
-        from distributed import get_worker
-
-        from workflows.tasks import PROGRESS_TOPIC
-
-        worker = get_worker()
-    except (ImportError, ValueError):
-        return None
-    last = [0.0]
-
-    def publish(info: dict) -> None:
-        now = time.monotonic()
-        if now - last[0] < min_interval_s:
-            return
-        last[0] = now
-        try:
-            worker.log_event(PROGRESS_TOPIC, {"key": key, "t": float(info.get("t", 0.0)),
-                                              "duration": float(info.get("duration", 0.0)),
-                                              "particles": int(info.get("particles", 0))})
-        except Exception:  # progress is advisory
-            pass
-
-    return publish
-
-
 def execute_run(spec_json: dict, store_root: str, return_files: bool = False) -> dict[str, Any]:
     """The Dask task of one run (worker side): `workflows.tasks.run_case_task` that can be stopped.
 
@@ -121,7 +96,7 @@ def execute_run(spec_json: dict, store_root: str, return_files: bool = False) ->
     store = Store(os.environ.get(WORKER_STORE_ENV) or store_root)
     key = store.key(spec)
     cached = store.has(key)
-    key, summary = store.run(spec, progress=_progress_publisher(key), should_stop=_task_cancelled())
+    key, summary = store.run(spec, progress=event_publisher(key), should_stop=_task_cancelled())
     out: dict[str, Any] = {"key": key, "summary": summary, "cached": cached}
     if return_files and store.has(key):
         out["files"] = store.read_files(key)

@@ -36,7 +36,7 @@ def _pin_numba_threads() -> None:
         pass
 
 
-def _event_publisher(key: str, min_interval_s: float = 1.0):
+def event_publisher(key: str, min_interval_s: float = 1.0):
     """A progress callback that logs a Dask event (at most one per min_interval_s); None outside a worker."""
     try:
         from distributed import get_worker
@@ -69,7 +69,7 @@ def run_case_task(spec_json: dict, store_root: str, return_files: bool = False) 
     spec = CaseSpec.model_validate(spec_json)
     store = Store(os.environ.get(WORKER_STORE_ENV) or store_root)
     key = store.key(spec)
-    key, summary = store.run(spec, progress=_event_publisher(key))
+    key, summary = store.run(spec, progress=event_publisher(key))
     out: dict[str, Any] = {"key": key, "summary": summary}
     if return_files and store.has(key):
         out["files"] = store.read_files(key)
