@@ -25,7 +25,7 @@ def blend_factor(chi, beta):
 
 @njit(parallel=True, cache=True)
 def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_target,
-               height, period, depth, k, order, t_ramp, beta, wall_taper):
+               height, period, depth, k, order, t_ramp, beta, wall_taper, power=1.0):
     """Blend u of fluid particles with 0 <= chi <= 1, chi = direction * (x_edge - x) / length.
 
     direction = +1 for R1 (the zone lies at x < x_edge), -1 for R2 (x > x_edge).
@@ -33,6 +33,7 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
     wall_taper > 0: a wall stands at the zone's outer end (relaxation_only); the target
     velocity is tapered linearly to zero over that distance from it, or it would drive
     particles through the wall.
+    power: the blend weight is a_r^power (power = N dt / T for relaxation_steps_per_period = N).
     """
     for i in prange(first, n):
         if kind[i] != FLUID:
@@ -41,6 +42,8 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
         if chi <= 0.0 or chi > 1.0:
             continue
         a = blend_factor(chi, beta)
+        if power != 1.0:
+            a = a**power
         ut = 0.0
         if wave_target:
             ut, _ = velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)

@@ -41,6 +41,7 @@ class WaveBoundary:
         self.c_w = math.sqrt(sim.gravity * self.d)
         self.pressure_mode = PRESSURE_MODES[spec.numerics.open_pressure]
         self.relax = lay.relaxation_length > 0
+        self.relax_n = spec.numerics.relaxation_steps_per_period
         self.inflow = lay.inflow_open
         self.outflow = lay.outflow_open
         # R2 exists for wave tanks; its target is the incident wave when the outflow is open
@@ -67,10 +68,11 @@ class WaveBoundary:
             L = self.lay.relaxation_length
             taper_in = 0.0 if self.inflow else 3.0 * sim.h  # a wall behind R1 (relaxation_only)
             taper_out = 0.0 if self.outflow else 3.0 * sim.h
-            relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA, taper_in)
+            power = 1.0 if self.relax_n is None else self.relax_n * dt / self.wave[1]
+            relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA, taper_in, power)
             if self.has_r2:
                 relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, self.lay.length - L, L, -1.0,
-                           self.r2_wave_target, *self.wave, BETA, taper_out)
+                           self.r2_wave_target, *self.wave, BETA, taper_out, power)
         if self.inflow or self.outflow:
             self._species(t)
             self._top_layers(t)
