@@ -49,7 +49,7 @@ def test_key_changes_with_the_case_and_the_engine_version(monkeypatch):
 # ------------------------------------------------------------- commits
 
 def _fake_runner(calls: list, fail_after_gauges: bool = False, status: str = "completed"):
-    def run_case(spec, out_dir, progress=None, should_stop=None):
+    def run_case(spec, out_dir, progress=None, should_stop=None, **checkpoint_kwargs):
         calls.append(spec)
         out = Path(out_dir)
         (out / "gauges.nc").write_bytes(b"partial")
@@ -107,9 +107,9 @@ def test_second_run_of_the_same_spec_recomputes_nothing(tmp_path, monkeypatch):
     real = workflows.runner.run_case
     calls = []
 
-    def counting(spec, out_dir, progress=None, should_stop=None):
+    def counting(spec, out_dir, progress=None, should_stop=None, **checkpoint_kwargs):
         calls.append(spec)
-        return real(spec, out_dir, progress=progress, should_stop=should_stop)
+        return real(spec, out_dir, progress=progress, should_stop=should_stop, **checkpoint_kwargs)
 
     monkeypatch.setattr(workflows.runner, "run_case", counting)
     store = Store(tmp_path)

@@ -5,7 +5,9 @@ written (ENOSPC raised by the real writers: fsync of summary.json or case.yaml, 
 through gauges.nc), or the store is unwritable, or its work directory vanishes mid-run, then:
 - store.run raises OSError with the errno kept and a message naming the path;
 - no summary.json exists anywhere under the store (a run is whole or absent), no temporary file is left;
-- the store works again once the fault is gone (the same run then completes and is stored).
+  what stays in tmp/ is at most the run's last whole checkpoint (tmp/<key>.checkpoint/checkpoint.npz);
+- the store works again once the fault is gone (the same run then completes, resuming from that checkpoint
+  when there is one, and is stored; the checkpoint is then removed).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 import pytest
 import xarray as xr
 
+from workflows import checkpoints
 from workflows.specs import resolve
 from workflows.store import Store
 
@@ -34,8 +37,12 @@ def _assert_nothing_half_written(store: Store, key: str) -> None:
     assert list(root.rglob("summary.json")) == []
     assert [p for p in root.rglob("*") if p.name.endswith(".tmp")] == []
     assert not store.run_dir(key).exists()
-    if store.tmp_root.exists():
-        assert list(store.tmp_root.iterdir()) == []  # work directory and progress file removed
+    if store.tmp_root.exists():  # work directory and progress file removed; a whole checkpoint may stay
+        left = list(store.tmp_root.iterdir())
+        assert left in ([], [store.checkpoint_dir(key)]), left
+        if left:
+            assert [p.name for p in left[0].iterdir()] == [checkpoints.CHECKPOINT_NAME]
+            assert checkpoints.read_checkpoint(checkpoints.checkpoint_path(left[0])) is not None
 
 
 def _fd_path(fd: int) -> str:
@@ -77,8 +84,12 @@ def test_disk_full_while_writing_leaves_no_summary(tmp_path, monkeypatch, victim
     monkeypatch.undo()
     if victim == "gauges.nc":
         assert xr.Dataset.to_netcdf is real
+    resumable = store.checkpoint_dir(key).exists()
     key2, summary = store.run(spec)  # the disk has room again
     assert key2 == key and summary["status"] == "completed" and store.has(key)
+    if resumable:  # the writes fail after the run computed: its checkpoint is kept, and the rerun resumes
+        assert summary["checkpoints"]["resumed_from_t"] > 0
+    assert list(store.tmp_root.iterdir()) == []
 
 
 def test_a_file_where_the_store_should_be(tmp_path):

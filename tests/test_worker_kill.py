@@ -3,7 +3,9 @@
 A real embedded cluster (workflows.cluster.get_client: one nanny-supervised worker process per slot). The
 test finds the worker process that is running a case (its progress file is fresh), and kills it with
 SIGKILL. The scheduler hands the task to a live worker (the nanny restarts the dead one) and the study
-completes with every run in the store. Worker deaths are bounded: the scheduler's
+completes with every run in the store. The retried attempt resumes from the checkpoint the killed one left in
+the store's tmp/<key>.checkpoint/ (workflows.store), not from t = 0, and its gauges equal those of an
+uninterrupted run (the same steps; one Numba thread on both sides). Worker deaths are bounded: the scheduler's
 `distributed.scheduler.allowed-failures` (1 here, 3 by default) deaths of workers running the same task
 mark it erred with KilledWorker, and the study's row is `failed` with that reason. (A task that raises
 is retried `retries` times by submit_run; a worker death is not an exception and does not use them.)
@@ -17,14 +19,19 @@ import threading
 import time
 
 import dask
+import numba
+import numpy as np
 import pytest
+import xarray as xr
 
+from workflows import checkpoints
 from workflows.campaigns import execute
 from workflows.cluster import close_client, get_client
 from workflows.specs import resolve
 from workflows.store import Store
 
 ALLOWED_FAILURES = 1
+TOL = {"rtol": 1e-9, "atol": 1e-12}
 
 
 @pytest.fixture(scope="module")
@@ -41,13 +48,20 @@ def _spec(duration: float, name: str):
     return resolve("still-water", {"resolution.dx": 0.05, "duration": duration, "name": name})
 
 
-def _kill_worker_running(client, store: Store, key: str, after: float, deadline_s: float = 120.0) -> int:
-    """SIGKILL the worker process running store key `key` once its progress file is newer than `after`."""
+def _checkpoint_t(store: Store, key: str) -> float:
+    state = checkpoints.read_checkpoint(checkpoints.checkpoint_path(store.checkpoint_dir(key)))
+    return float(state["t"]) if state is not None else 0.0
+
+
+def _kill_worker_running(client, store: Store, key: str, after: float, deadline_s: float = 120.0,
+                         min_checkpoint_t: float = 0.0) -> int:
+    """SIGKILL the worker process running store key `key` once its progress file is newer than `after`
+    (and its checkpoint is at t >= min_checkpoint_t)."""
     progress = store.progress_path(key)
     deadline = time.monotonic() + deadline_s
     while time.monotonic() < deadline:
         fresh = progress.exists() and progress.stat().st_mtime > after
-        if fresh:
+        if fresh and _checkpoint_t(store, key) >= min_checkpoint_t:
             for addr, keys in client.processing().items():
                 if any(str(k).startswith(f"run-{key}") for k in keys):
                     pid = client.run(os.getpid, workers=[addr])[addr]
@@ -71,20 +85,54 @@ def _execute_in_thread(runs, store, client):
     return th, out
 
 
+def _uninterrupted(spec, out_dir):
+    """The same case run here from t = 0 to the end, without checkpoints, on one Numba thread (as a worker)."""
+    from workflows.runner import run_case
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return run_case(spec, out_dir)
+    finally:
+        numba.set_num_threads(threads)
+
+
 def test_a_killed_worker_is_replaced_and_the_study_completes(client, tmp_path):
     store = Store(tmp_path / "store")
     runs = [("long", _spec(4.0, "kill-long")), ("short", _spec(1.0, "kill-short"))]
     key = store.key(runs[0][1])
+    assert store.checkpoint_interval(runs[0][1]) == pytest.approx(0.4)  # a tenth of the duration
     th, out = _execute_in_thread(runs, store, client)
-    pid = _kill_worker_running(client, store, key, after=0.0)
+    pid = _kill_worker_running(client, store, key, after=0.0, min_checkpoint_t=1.0)
+    t_killed = _checkpoint_t(store, key)  # the checkpoint the killed attempt left (no writer is left)
+    assert 1.0 <= t_killed < 4.0
     th.join(timeout=300)
     assert not th.is_alive(), "the study did not finish"
     assert "error" not in out, out.get("error")
     rows = out["rows"]
     assert [r["status"] for r in rows] == ["completed", "completed"], [(r["status"], r["reason"]) for r in rows]
     assert sorted(store.keys()) == sorted(store.key(s) for _, s in runs)  # runs lost: 0
-    assert store.summary(key)["t_end"] == pytest.approx(4.0)
+    summary = store.summary(key)
+    assert summary["t_end"] == pytest.approx(4.0)
     assert pid not in client.run(os.getpid).values()  # the killed process is gone; a fresh one serves
+
+    # the retry resumed from the killed attempt's checkpoint, and the checkpoint is gone once stored
+    assert summary["checkpoints"]["resumed_from_t"] == pytest.approx(t_killed, rel=1e-12)
+    assert not store.checkpoint_dir(key).exists()
+    (left,) = store.tmp_root.iterdir()  # only the killed attempt's work directory (sweep_tmp's to clear)
+    assert left.name.startswith(f"{key}-") and not (left / "summary.json").exists()
+    # ... and its gauges are those of an uninterrupted run
+    plain = _uninterrupted(runs[0][1], tmp_path / "plain")
+    assert plain["status"] == "completed" and "checkpoints" not in plain
+    with (xr.open_dataset(store.gauges_path(key), decode_times=False) as a,
+          xr.open_dataset(tmp_path / "plain" / "gauges.nc", decode_times=False) as b):
+        assert a["eta"].shape == b["eta"].shape
+        assert np.allclose(a["time"].values, b["time"].values, **TOL)
+        assert np.allclose(a["eta"].values, b["eta"].values, equal_nan=True, **TOL)
+        assert np.allclose(a["pressure"].values, b["pressure"].values, equal_nan=True, **TOL)
+        print(f"resumed from t = {t_killed:.4f} s; max |d eta| = {float(np.nanmax(np.abs(a['eta'] - b['eta']))):.3g} m")
+    for name in ("steps", "particles", "dt_mean", "water_level_drift_m"):
+        assert summary[name] == pytest.approx(plain[name], rel=1e-9, abs=1e-12), name
 
 
 def test_a_run_whose_workers_keep_dying_fails_with_the_reason(client, tmp_path):

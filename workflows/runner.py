@@ -63,9 +63,10 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     """Run one case and write its three files into out_dir (created); returns the summary dict.
 
     checkpoint_every_s: write the particle state to <checkpoint_dir>/checkpoint.npz (default: out_dir) every
-    so many simulated seconds (workflows.checkpoints); resume: continue from a checkpoint found there (not for
-    runs with observers, whose records live outside the engine state). The checkpoint is removed once the
-    run's files are written.
+    so many simulated seconds (workflows.checkpoints); resume: continue from a checkpoint found there. Runs with
+    observers (beach observers, snapshots), whose records live outside the engine state, neither resume nor
+    write checkpoints: they always start from t = 0. The checkpoint is removed once the run's files are written
+    (kept when the run is cancelled).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -80,7 +81,7 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         beach_rec = attach_beach_observers(sim, spec, snapshots=snapshots, out_dir=out / "snapshots")
     ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else out
     resumed_from = checkpoints.resume(sim, ckpt_dir) if resume and not sim.observers else None
-    ckpt = checkpoints.attach(sim, ckpt_dir, checkpoint_every_s) if checkpoint_every_s else None
+    ckpt = checkpoints.attach(sim, ckpt_dir, checkpoint_every_s) if checkpoint_every_s and not sim.observers else None
     setup_s = time.perf_counter() - wall0
     res = sim.run()
     metrics = analyse(spec, res.times, res.eta, res.mass)

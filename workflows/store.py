@@ -3,13 +3,21 @@
 Layout under the root:
 
     runs/<key>/        spec.json, case.yaml, gauges.nc, summary.json (summary written last)
-    tmp/               runs in progress (<key>-<token>/) and their progress files (<key>.progress.json)
+    tmp/               runs in progress (<key>-<token>/), their progress files (<key>.progress.json)
+                       and checkpoints (<key>.checkpoint/checkpoint.npz)
 
 A run's key is the SHA-256 of the canonical JSON of its resolved case plus the
 engine version (`Store.key`). A run is computed into a private directory under
 tmp/ and renamed into runs/<key>/ in one step, so a crash leaves either nothing
 or a whole run; `has(key)` also requires summary.json, which the runner writes
 last.
+
+Every attempt of a run checkpoints its particle state into tmp/<key>.checkpoint/,
+which does not change with the attempt (workflows.checkpoints): an attempt
+killed mid-run (a Dask worker SIGKILLed, then the task retried) or failing on
+a write leaves it there, and the next attempt resumes from it instead of from
+t = 0. It is removed once the run is stored. Runs with observers (the beach
+observers) restart from t = 0, as run_case does.
 """
 
 from __future__ import annotations
@@ -29,6 +37,8 @@ from workflows.netcdf import write_atomic_bytes
 
 RUN_FILES = ("spec.json", "case.yaml", "gauges.nc", "summary.json")
 KEY_LENGTH = 16
+CHECKPOINT_EVERY_ENV = "WAVETANK_CHECKPOINT_EVERY_S"
+CHECKPOINT_FRACTION = 0.1  # default interval: a tenth of the run's duration
 
 
 def default_store_root() -> Path:
@@ -46,13 +56,35 @@ def _write_error(exc: OSError, path: Path, what: str) -> OSError:
     return OSError(exc.errno or errno.EIO, f"cannot write {what} to {path}: {reason}", str(path))
 
 
-class Store:
-    """Runs stored by key under `root/runs/<key>/`."""
+def _checkpoint_every_from_env() -> float | None:
+    raw = os.environ.get(CHECKPOINT_EVERY_ENV, "").strip()
+    if not raw:
+        return None
+    try:
+        value = float(raw)
+    except ValueError:
+        raise ValueError(f"{CHECKPOINT_EVERY_ENV}={raw!r}: not a number of seconds") from None
+    if not (value >= 0 and value < float("inf")):
+        raise ValueError(f"{CHECKPOINT_EVERY_ENV}={raw!r}: must be a finite number >= 0 (0: no checkpoints)")
+    return value
 
-    def __init__(self, root: str | Path):
+
+class Store:
+    """Runs stored by key under `root/runs/<key>/`.
+
+    checkpoint_every_s: simulated seconds between checkpoints of a run computed here; None (default): from
+    $WAVETANK_CHECKPOINT_EVERY_S if set, else a tenth of the run's duration; 0: no checkpoints.
+    """
+
+    def __init__(self, root: str | Path, checkpoint_every_s: float | None = None):
         self.root = Path(root)
         self.runs_root = self.root / "runs"
         self.tmp_root = self.root / "tmp"
+        if checkpoint_every_s is None:
+            checkpoint_every_s = _checkpoint_every_from_env()
+        if checkpoint_every_s is not None and not (0 <= checkpoint_every_s < float("inf")):
+            raise ValueError(f"checkpoint_every_s must be finite and >= 0, not {checkpoint_every_s!r}")
+        self.checkpoint_every_s = checkpoint_every_s
 
     def __repr__(self) -> str:
         return f"Store({str(self.root)!r})"
@@ -132,6 +164,18 @@ class Store:
 
         return update
 
+    # ---------------------------------------------------------- checkpoints
+    def checkpoint_dir(self, key: str) -> Path:
+        """Where every attempt of run `key` checkpoints (and resumes from): tmp/<key>.checkpoint/."""
+        return self.tmp_root / f"{key}.checkpoint"
+
+    def checkpoint_interval(self, spec: CaseSpec) -> float | None:
+        """Simulated seconds between the checkpoints of spec's run here (None: no checkpoints)."""
+        every = self.checkpoint_every_s
+        if every is None:
+            every = CHECKPOINT_FRACTION * spec.duration
+        return every if every > 0 else None
+
     # ------------------------------------------------------------------ run
     def _make_dirs(self) -> None:
         for d in (self.runs_root, self.tmp_root):
@@ -145,7 +189,9 @@ class Store:
         """(key, summary): the stored result, or compute it now and store it atomically.
 
         A cancelled run (should_stop) is returned but not stored. A failure to
-        write raises OSError naming the path.
+        write raises OSError naming the path. A run killed or failed before it
+        is stored leaves its checkpoint in tmp/<key>.checkpoint/ (and so does a
+        cancelled one), and the next attempt resumes from it.
         """
         from workflows.runner import run_case
 
@@ -162,12 +208,16 @@ class Store:
             except OSError as e:
                 raise _write_error(e, work, f"run {key}") from e
             try:
-                summary = run_case(spec, work, progress=self._progress_writer(key, progress), should_stop=should_stop)
+                summary = run_case(spec, work, progress=self._progress_writer(key, progress), should_stop=should_stop,
+                                   checkpoint_every_s=self.checkpoint_interval(spec), resume=True,
+                                   checkpoint_dir=self.checkpoint_dir(key))
             except OSError as e:
                 raise _write_error(e, work, f"run {key}") from e
             if summary.get("status") == "cancelled":
                 return key, summary
-            return key, self._commit(key, work, summary)
+            committed = self._commit(key, work, summary)
+            shutil.rmtree(self.checkpoint_dir(key), ignore_errors=True)
+            return key, committed
         finally:
             shutil.rmtree(work, ignore_errors=True)
             self.progress_path(key).unlink(missing_ok=True)
