@@ -167,3 +167,45 @@ def test_ingest_copies_a_run_from_another_store(tmp_path, monkeypatch):
     assert b.ingest(key, a.read_files(key)) is False
     with pytest.raises(ValueError):
         Store(tmp_path / "c").ingest(key, {"gauges.nc": b"x"})
+
+
+# ---------------------------------------------------------- checkpoints
+
+def test_checkpoint_interval_default_env_and_off(tmp_path, monkeypatch):
+    spec = tiny_spec(duration=5.0)
+    monkeypatch.delenv("WAVETANK_CHECKPOINT_EVERY_S", raising=False)
+    assert Store(tmp_path).checkpoint_interval(spec) == pytest.approx(0.5)  # a tenth of the duration
+    assert Store(tmp_path, checkpoint_every_s=2.0).checkpoint_interval(spec) == 2.0
+    assert Store(tmp_path, checkpoint_every_s=0).checkpoint_interval(spec) is None
+    monkeypatch.setenv("WAVETANK_CHECKPOINT_EVERY_S", "1.5")
+    assert Store(tmp_path).checkpoint_interval(spec) == 1.5
+    monkeypatch.setenv("WAVETANK_CHECKPOINT_EVERY_S", "0")
+    assert Store(tmp_path).checkpoint_interval(spec) is None
+    for bad in ("soon", "-1", "inf", "nan"):
+        monkeypatch.setenv("WAVETANK_CHECKPOINT_EVERY_S", bad)
+        with pytest.raises(ValueError, match="WAVETANK_CHECKPOINT_EVERY_S"):
+            Store(tmp_path)
+
+
+def test_every_attempt_checkpoints_in_one_directory_removed_once_stored(tmp_path, monkeypatch):
+    seen = []
+
+    def run_case(spec, out_dir, progress=None, should_stop=None, checkpoint_every_s=None, resume=False,
+                 checkpoint_dir=None):
+        seen.append((checkpoint_every_s, resume, Path(checkpoint_dir)))
+        Path(checkpoint_dir).mkdir(parents=True, exist_ok=True)
+        (Path(checkpoint_dir) / "checkpoint.npz").write_bytes(b"state")
+        if len(seen) == 1:
+            raise RuntimeError("attempt 1 dies")
+        return _fake_runner([])(spec, out_dir)
+
+    monkeypatch.setattr(workflows.runner, "run_case", run_case)
+    store = Store(tmp_path, checkpoint_every_s=0.25)
+    spec = tiny_spec()
+    key = store.key(spec)
+    with pytest.raises(RuntimeError):
+        store.run(spec)
+    assert (store.checkpoint_dir(key) / "checkpoint.npz").is_file()  # kept for the next attempt
+    store.run(spec)
+    assert seen == [(0.25, True, store.checkpoint_dir(key))] * 2
+    assert store.has(key) and list(store.tmp_root.iterdir()) == []
