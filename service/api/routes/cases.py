@@ -26,7 +26,7 @@ def list_cases(page: PageDep) -> dict:
     return {"items": items, "total": len(names), "limit": page.limit, "offset": page.offset}
 
 
-@router.get("/{name}")
+@router.get("/{name}", responses={404: {"description": "no built-in case of that name"}})
 def get_case(name: str) -> dict:
     """One built-in case as the full spec (every default filled in) that POST /api/runs accepts."""
     if name not in BUILTIN:
