@@ -109,3 +109,17 @@ def _known_ids() -> list[dict[str, str]]:
         assert summary["status"] == "completed" and registry.finish(done.id, "completed", summary=summary)
         _IDS.extend([{"run_id": ids[0], "study_id": s.json()["id"]}, {"run_id": ids[1]}])
     return _IDS
+
+
+WRITES = schema.include(method=["POST", "DELETE"]).exclude(path="/api/plan")  # the endpoints behind the token
+
+
+@WRITES.parametrize()
+@settings(max_examples=MAX_EXAMPLES // 5 or 1, deadline=None, derandomize=True, database=None,
+          suppress_health_check=list(HealthCheck))
+def test_writes_without_the_token_get_401_never_500(case):
+    """Without a token, or with a wrong one, a write is refused with 401 (documented), whatever the body."""
+    for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": f"Basic {TOKEN}"}):
+        response = case.call_and_validate(headers=headers, checks=CHECKS[:2])
+        SEEN[(f"{case.operation.label} (no token)", response.status_code)] += 1
+        assert response.status_code in (401, 405), (headers, response.status_code, response.text[:200])

@@ -217,7 +217,8 @@ async def get_series(run_id: str, registry: RegistryDep, store: StoreDep) -> JSO
 
 
 @router.delete("/{run_id}", status_code=202, response_model=RunPublic, dependencies=[AuthDep],
-               responses={404: {"description": "no such run"}, 409: {"description": "already finished"}})
+               responses={401: {"description": "missing or invalid bearer token"}, 404: {"description": "no such run"},
+                          409: {"description": "already finished"}})
 def cancel_run(run_id: str, registry: RegistryDep, runner: RunnerDep) -> RunPublic:
     """Cancel a queued run (at once) or a running one (its worker stops within about a second)."""
     run = find_run(registry, run_id)

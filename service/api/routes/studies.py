@@ -263,7 +263,8 @@ def get_figure(study_id: str, name: str, registry: RegistryDep, settings: Settin
 
 
 @router.delete("/{study_id}", status_code=202, dependencies=[AuthDep],
-               responses={404: {"description": "no such study"}, 409: {"description": "already finished"}})
+               responses={401: {"description": "missing or invalid bearer token"}, 404: {"description": "no such study"},
+                          409: {"description": "already finished"}})
 def cancel_study(study_id: str, registry: RegistryDep, runner: RunnerDep, settings: SettingsDep) -> dict:
     """Cancel a study and its queued and running runs."""
     study = find_study(registry, study_id)
