@@ -13,6 +13,7 @@ a minute on a loaded 2-core machine.
 
 from __future__ import annotations
 
+import atexit
 import collections
 import os
 import shutil
@@ -32,6 +33,7 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 MAX_EXAMPLES = int(os.environ.get("WAVETANK_SCHEMATHESIS_EXAMPLES", "25"))
 
 DATA = Path(tempfile.mkdtemp(prefix="wavetank-schemathesis-"))
+atexit.register(shutil.rmtree, DATA, True)  # also when the module's tests are deselected
 APP = create_app(Settings(data_dir=DATA, token=TOKEN, max_particles=20_000, max_duration_s=30,
                           max_queued_per_client=100_000), start_runner=False)
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
