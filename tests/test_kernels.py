@@ -108,6 +108,46 @@ def test_kernel_f_is_the_derivative_of_kernel_w(kernel):
     assert smoothing.kernel_w(rc * rc, h, k) == 0.0 and smoothing.kernel_f(rc * rc, h, k) == 0.0
 
 
+def test_exp_neg_is_exp_to_one_ulp():
+    """The vectorisable exponential of the pair passes against NumPy's, over the Gaussian's range."""
+    y = np.concatenate([np.random.default_rng(5).uniform(0.0, 9.0, 20000), [0.0, 0.5 * math.log(2), 9.0, 30.0]])
+    from numba import njit
+
+    @njit
+    def run(y, out):
+        for i in range(y.size):
+            out[i] = smoothing.exp_neg(y[i])
+
+    out = np.empty_like(y)
+    run(y, out)
+    ref = np.exp(-y)
+    assert np.all(np.abs(out - ref) <= np.spacing(ref)), np.max(np.abs(out - ref) / np.spacing(ref))
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_kernel_rows_equal_the_scalar_kernels(kernel):
+    """kernel_f_row / kernel_w_row (in place over a row of r^2) give kernel_f / kernel_w to round-off,
+    and exactly 0 at and beyond the support."""
+    from numba import njit
+
+    @njit
+    def rows(r2f, r2w, h, k):
+        smoothing.kernel_f_row(r2f, r2f.size, h, k)
+        smoothing.kernel_w_row(r2w, r2w.size, h, k)
+
+    k = KERNELS[kernel]
+    h = 0.024
+    rc = smoothing.support_radius(k, h)
+    r = np.concatenate([np.random.default_rng(6).uniform(0, 1.1 * rc, 500), [0.0, rc, 1.05 * rc]])
+    f, w = r * r, r * r
+    rows(f, w, h, k)
+    f_ref = np.array([smoothing.kernel_f(v * v, h, k) for v in r])
+    w_ref = np.array([smoothing.kernel_w(v * v, h, k) for v in r])
+    np.testing.assert_allclose(f, f_ref, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(w, w_ref, rtol=1e-15, atol=0)
+    assert np.array_equal(f == 0.0, f_ref == 0.0) and np.array_equal(w == 0.0, w_ref == 0.0)
+
+
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_kernel_functions_equal_their_naive_twins(kernel):
     k = KERNELS[kernel]
