@@ -6,12 +6,18 @@ the fluid (and open) particles around it; then
     rho_g from the equation of state.
 One pass per ghost accumulates the moment matrix and the moments of P, u, w together:
 f_m = e0^T A^-1 sum_j q_j W_j V_j f_j, so the kernel is evaluated once per pair.
+The kernel of a ghost's row of neighbours is evaluated in a loop of its own
+(engine.kernels.smoothing.kernel_w_row, vectorised), into a scratch row per block
+of ghosts.
 """
 
+import numpy as np
 from numba import njit, prange
 
 from engine.kernels.mls import _LINEAR_DET_MIN, _MIN_SUPPORT
-from engine.kernels.smoothing import kernel_w
+from engine.kernels.smoothing import kernel_w_row
+
+GHOST_BLOCK = 64  # ghosts per parallel task (one scratch row each)
 
 
 @njit(parallel=True, cache=True)
@@ -20,60 +26,80 @@ def update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, 
     """Overwrite p, rho, u, w of ghosts [0, ng) from their mirror points. Writes only row g."""
     inv_c2 = 1.0 / (c0 * c0)
     inv_h = 1.0 / h
-    for g in prange(ng):
-        a00 = a01 = a02 = a11 = a12 = a22 = 0.0
-        p0 = p1 = p2 = u0 = u1 = u2 = w0 = w1 = w2 = 0.0
-        x0 = xm[g]
-        z0 = zm[g]
-        for k in range(mnnb[g]):
-            j = mnbr[g, k]
-            ddx = x[j] - x0
-            ddz = z[j] - z0
-            wv = kernel_w(ddx * ddx + ddz * ddz, h, kernel) * m[j] / rho[j]
-            if wv == 0.0:
-                continue
-            qx = ddx * inv_h
-            qz = ddz * inv_h
-            a00 += wv
-            a01 += wv * qx
-            a02 += wv * qz
-            a11 += wv * qx * qx
-            a12 += wv * qx * qz
-            a22 += wv * qz * qz
-            pj = p[j] * wv
-            uj = u[j] * wv
-            wj = w[j] * wv
-            p0 += pj
-            p1 += pj * qx
-            p2 += pj * qz
-            u0 += uj
-            u1 += uj * qx
-            u2 += uj * qz
-            w0 += wj
-            w1 += wj * qx
-            w2 += wj * qz
-        if a00 < _MIN_SUPPORT:
-            b0 = b1 = b2 = 0.0  # no fluid at the mirror point (above the water): zero fields
+    nblk = (ng + GHOST_BLOCK - 1) // GHOST_BLOCK
+    for blk in prange(nblk):
+        w_row = np.empty(mnbr.shape[1])
+        for g in range(blk * GHOST_BLOCK, min((blk + 1) * GHOST_BLOCK, ng)):
+            _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, rho0,
+                          gravity, no_slip, inv_c2, inv_h, w_row)
+
+
+@njit(cache=True, inline="always")
+def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, rho0,
+                  gravity, no_slip, inv_c2, inv_h, w_row):
+    """Fields of ghost g from its mirror point; w_row: scratch of the row's kernel values."""
+    a00 = a01 = a02 = a11 = a12 = a22 = 0.0
+    p0 = p1 = p2 = u0 = u1 = u2 = w0 = w1 = w2 = 0.0
+    x0 = xm[g]
+    z0 = zm[g]
+    cnt = mnnb[g]
+    for k in range(cnt):
+        j = mnbr[g, k]
+        ddx = x[j] - x0
+        ddz = z[j] - z0
+        w_row[k] = ddx * ddx + ddz * ddz
+    kernel_w_row(w_row, cnt, h, kernel)
+    for k in range(cnt):
+        if w_row[k] == 0.0:
+            continue
+        j = mnbr[g, k]
+        ddx = x[j] - x0
+        ddz = z[j] - z0
+        wv = w_row[k] * m[j] / rho[j]
+        if wv == 0.0:
+            continue
+        qx = ddx * inv_h
+        qz = ddz * inv_h
+        a00 += wv
+        a01 += wv * qx
+        a02 += wv * qz
+        a11 += wv * qx * qx
+        a12 += wv * qx * qz
+        a22 += wv * qz * qz
+        pj = p[j] * wv
+        uj = u[j] * wv
+        wj = w[j] * wv
+        p0 += pj
+        p1 += pj * qx
+        p2 += pj * qz
+        u0 += uj
+        u1 += uj * qx
+        u2 += uj * qz
+        w0 += wj
+        w1 += wj * qx
+        w2 += wj * qz
+    if a00 < _MIN_SUPPORT:
+        b0 = b1 = b2 = 0.0  # no fluid at the mirror point (above the water): zero fields
+    else:
+        c00 = a11 * a22 - a12 * a12
+        c01 = -(a01 * a22 - a12 * a02)
+        c02 = a01 * a12 - a11 * a02
+        det = a00 * c00 + a01 * c01 + a02 * c02
+        if abs(det) < _LINEAR_DET_MIN * a00 * a00 * a00:
+            b0, b1, b2 = 1.0 / a00, 0.0, 0.0  # Shepard: too few or one-sided neighbours
         else:
-            c00 = a11 * a22 - a12 * a12
-            c01 = -(a01 * a22 - a12 * a02)
-            c02 = a01 * a12 - a11 * a02
-            det = a00 * c00 + a01 * c01 + a02 * c02
-            if abs(det) < _LINEAR_DET_MIN * a00 * a00 * a00:
-                b0, b1, b2 = 1.0 / a00, 0.0, 0.0  # Shepard: too few or one-sided neighbours
-            else:
-                b0, b1, b2 = c00 / det, c01 / det, c02 / det
-        pm = b0 * p0 + b1 * p1 + b2 * p2
-        um = b0 * u0 + b1 * u1 + b2 * u2
-        wm = b0 * w0 + b1 * w1 + b2 * w2
-        rhom = rho0 + pm * inv_c2
-        pg = pm - rhom * gravity * (zg[g] - zm[g])  # g = (0, -gravity)
-        p[g] = pg
-        rho[g] = rho0 + pg * inv_c2
-        if no_slip:
-            u[g] = -um
-            w[g] = -wm
-        else:
-            un = um * nxg[g] + wm * nzg[g]
-            u[g] = um - 2.0 * un * nxg[g]
-            w[g] = wm - 2.0 * un * nzg[g]
+            b0, b1, b2 = c00 / det, c01 / det, c02 / det
+    pm = b0 * p0 + b1 * p1 + b2 * p2
+    um = b0 * u0 + b1 * u1 + b2 * u2
+    wm = b0 * w0 + b1 * w1 + b2 * w2
+    rhom = rho0 + pm * inv_c2
+    pg = pm - rhom * gravity * (zg[g] - zm[g])  # g = (0, -gravity)
+    p[g] = pg
+    rho[g] = rho0 + pg * inv_c2
+    if no_slip:
+        u[g] = -um
+        w[g] = -wm
+    else:
+        un = um * nxg[g] + wm * nzg[g]
+        u[g] = um - 2.0 * un * nxg[g]
+        w[g] = wm - 2.0 * un * nzg[g]
