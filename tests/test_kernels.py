@@ -16,7 +16,7 @@ from engine.kernels import smoothing
 from engine.cases import builtin_spec
 from engine.kernels.density_gradient import DET_MIN
 from engine.kernels.forces import FLUID, OPEN, WALL
-from engine.kernels.mls import linear_mls_weights, quadratic_mls
+from engine.kernels.mls import linear_mls_weights, quadratic_mls, quadratic_mls2
 from engine.neighbors import CellGrid, NeighborList, bin_particles
 from engine.simulation import Simulation
 from tests import naive
@@ -254,6 +254,22 @@ def test_quadratic_mls_reproduces_a_quadratic_field(kernel, jitter):
         assert order == 2
         assert abs(val - _quadratic(x0, z0)) < 1e-8
         assert abs(fx - gx) < 1e-8 * abs(gx) + 1e-8 and abs(fz - gz) < 1e-8 * abs(gz) + 1e-8
+
+
+@pytest.mark.parametrize("count", [40, 6, 4, 2, 0])
+def test_quadratic_mls2_equals_quadratic_mls_of_each_field(count):
+    """Two fields in one pass give bit for bit what two quadratic_mls calls give, fallbacks included."""
+    rng = np.random.default_rng(11)
+    h, k = 0.024, smoothing.GAUSSIAN
+    x, z = rng.uniform(-2 * h, 2 * h, 40), rng.uniform(-2 * h, 2 * h, 40)
+    rho, m = 1000.0 + rng.uniform(-5, 5, 40), np.full(40, 0.4)
+    f, g = rng.normal(size=40), rng.normal(size=40)
+    nb = np.arange(count)
+    both = quadratic_mls2(0.001, -0.002, nb, count, x, z, rho, m, f, g, h, k)
+    one_f = quadratic_mls(0.001, -0.002, nb, count, x, z, rho, m, f, h, k)
+    one_g = quadratic_mls(0.001, -0.002, nb, count, x, z, rho, m, g, h, k)
+    assert both[:3] == one_f[:3] and both[3:6] == one_g[:3]
+    assert both[6] == one_f[3] == one_g[3]
 
 
 def test_quadratic_mls_falls_back_with_few_neighbours():

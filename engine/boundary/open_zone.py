@@ -2,14 +2,74 @@
 
 Each open particle has a node one dx0 inside the relaxation zone along the boundary
 normal, at the particle's height. Values and gradients at the node come from
-quadratic MLS over the fluid particles (engine.kernels.mls.quadratic_mls, which
-falls back to linear and Shepard near the free surface).
+quadratic MLS over the fluid particles (engine.kernels.mls.quadratic_mls2, both
+fields at once; it falls back to linear and Shepard near the free surface).
 """
+
+import math
 
 from numba import njit, prange
 
-from engine.kernels.mls import quadratic_mls
+from engine.kernels.forces import DEAD, FLUID, OPEN
+from engine.kernels.mls import quadratic_mls2
 from engine.waves.stokes import velocity
+
+
+@njit(cache=True)
+def species_by_position(first, n, x, kind, length, width, inflow, outflow, entered):
+    """Species changes of method.md section 4 over particles [first, n), in one pass:
+    fluid beyond an open boundary (x < 0 with an inflow zone, x > length with an outflow
+    zone) becomes open; open inside [0, length] becomes fluid and its index goes to
+    entered (in increasing order); open beyond an open zone's outer edge (x < -width,
+    x > length + width), or past x = length when there is no outflow zone, is deleted
+    (kind DEAD). Returns (number entered, number deleted); entered needs n - first room."""
+    n_in = 0
+    n_dead = 0
+    for i in range(first, n):
+        k = kind[i]
+        xi = x[i]
+        if k == FLUID and ((inflow and xi < 0.0) or (outflow and xi > length)):
+            k = OPEN
+        if k == OPEN:
+            if xi >= 0.0 and xi <= length:
+                k = FLUID
+                entered[n_in] = i
+                n_in += 1
+            elif xi < -width or xi > length + width or (inflow and not outflow and xi > length):
+                k = DEAD
+                n_dead += 1
+        kind[i] = k
+    return n_in, n_dead
+
+
+@njit(cache=True)
+def open_top_row(first, n, x, z, kind, x_lo, x_hi, dx, top):
+    """The open particles with x_lo <= x <= x_hi: their highest z, and in top (increasing
+    index order) those within dx/2 of it. Returns (number in the zone, highest z, number in top)."""
+    cnt = 0
+    z_top = -math.inf
+    for i in range(first, n):
+        if kind[i] == OPEN and x[i] >= x_lo and x[i] <= x_hi:
+            cnt += 1
+            z_top = max(z_top, z[i])
+    n_top = 0
+    if cnt:
+        for i in range(first, n):
+            if kind[i] == OPEN and x[i] >= x_lo and x[i] <= x_hi and z[i] > z_top - 0.5 * dx:
+                top[n_top] = i
+                n_top += 1
+    return cnt, z_top, n_top
+
+
+@njit(cache=True)
+def indices_of_kind(first, n, kind, which, out):
+    """Indices i in [first, n) with kind[i] == which into out, in increasing order; returns the count."""
+    cnt = 0
+    for i in range(first, n):
+        if kind[i] == which:
+            out[cnt] = i
+            cnt += 1
+    return cnt
 
 
 @njit(parallel=True, cache=True)
@@ -17,13 +77,14 @@ def node_fields(idx, node_x, node_z, nbr, nnb, x, z, rho, m, w, p, h, kernel,
                 w_node, p_node, dpdx_node, dpdz_node, order_used):
     """For open particle idx[q] with node (node_x[q], node_z[q]): w, P, dP/dx, dP/dz at the node."""
     for q in prange(idx.shape[0]):
-        wv, _, _, o1 = quadratic_mls(node_x[q], node_z[q], nbr[q], nnb[q], x, z, rho, m, w, h, kernel)
-        pv, gx, gz, o2 = quadratic_mls(node_x[q], node_z[q], nbr[q], nnb[q], x, z, rho, m, p, h, kernel)
+        # one moment matrix for both fields: the order used is the same for w and P
+        wv, _, _, pv, gx, gz, o = quadratic_mls2(node_x[q], node_z[q], nbr[q], nnb[q], x, z, rho, m, w, p,
+                                                  h, kernel)
         w_node[q] = wv
         p_node[q] = pv
         dpdx_node[q] = gx
         dpdz_node[q] = gz
-        order_used[q] = min(o1, o2)
+        order_used[q] = o
 
 
 @njit(parallel=True, cache=True)

@@ -15,7 +15,8 @@ import math
 
 import numpy as np
 
-from engine.boundary.open_zone import node_fields, set_open_particles
+from engine.boundary.open_zone import (indices_of_kind, node_fields, open_top_row, set_open_particles,
+                                       species_by_position)
 from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.neighbors import NeighborList
@@ -52,6 +53,7 @@ class WaveBoundary:
         self.layers_added = 0
         self.layers_removed = 0
         self.node_fallbacks = 0
+        self._scratch = np.empty(0, dtype=np.int64)
         self._open_fields(0.0, 0.0)
 
     # -------------------------------------------------------------- hooks
@@ -79,26 +81,20 @@ class WaveBoundary:
     # ------------------------------------------------------------ species
     def _species(self, t: float) -> None:
         P = self.sim.P
-        s = slice(P.ng, P.n)
-        x, kind = P.x[s], P.kind[s]
-        L, wdt = self.lay.length, self.width
-        if self.inflow:
-            kind[(kind == FLUID) & (x < 0.0)] = OPEN
-        if self.outflow:
-            kind[(kind == FLUID) & (x > L)] = OPEN
-        entering = (kind == OPEN) & (x >= 0.0) & (x <= L)
-        leaving = (kind == OPEN) & ((x < -wdt) | (x > L + wdt))
-        if self.inflow and not self.outflow:
-            leaving |= (kind == OPEN) & (x > L)  # no outflow zone: nothing open may sit inside
-        new_idx = np.flatnonzero(entering)
-        if new_idx.size:
-            kind[new_idx] = FLUID
-        if leaving.any():
-            # tombstones: outside every fluid particle's support, compacted at the next list rebuild
-            self.deleted += int(leaving.sum())
-            kind[leaving] = DEAD
-        if new_idx.size:
-            self._create(P.ng + new_idx)
+        entered = self._index_scratch(P.n)
+        n_in, n_dead = species_by_position(P.ng, P.n, P.x, P.kind, self.lay.length, self.width,
+                                           self.inflow, self.outflow, entered)
+        # the deleted are tombstones: outside every fluid particle's support, compacted at the
+        # next list rebuild
+        self.deleted += n_dead
+        if n_in:
+            self._create(entered[:n_in].copy())
+
+    def _index_scratch(self, n: int) -> np.ndarray:
+        """An int64 work array of at least n entries (reused from step to step)."""
+        if self._scratch.size < n:
+            self._scratch = np.empty(int(n * 1.5) + 64, dtype=np.int64)
+        return self._scratch
 
     def _create(self, src: np.ndarray) -> None:
         """A new open particle 4 dx0 further out, at the same height, for each particle in src.
@@ -132,14 +128,13 @@ class WaveBoundary:
         if self.outflow:
             zones.append((self.lay.length, self.lay.length + self.width, self.lay.length))
         for x_lo, x_hi, x_b in zones:
-            s = slice(P.ng, P.n)
-            sel = np.flatnonzero((P.kind[s] == OPEN) & (P.x[s] >= x_lo) & (P.x[s] <= x_hi)) + P.ng
-            if sel.size == 0:
+            top = self._index_scratch(P.n)
+            cnt, z_top, n_top = open_top_row(P.ng, P.n, P.x, P.z, P.kind, x_lo, x_hi, self.dx, top)
+            if cnt == 0:
                 continue
-            z_top = P.z[sel].max()
             level = z_top + 0.5 * self.dx
             target = eta_theory(x_b, t, *self.wave)
-            top_row = sel[P.z[sel] > z_top - 0.5 * self.dx]
+            top_row = top[:n_top].copy()
             if target - level > self.dx:
                 k = top_row.size
                 P.reserve(P.n + k)
@@ -161,7 +156,8 @@ class WaveBoundary:
     # ------------------------------------------------------ open fields
     def _open_fields(self, t: float, dt: float) -> None:
         sim, P = self.sim, self.sim.P
-        idx = np.flatnonzero(P.kind[P.ng:P.n] == OPEN) + P.ng
+        idx = self._index_scratch(P.n)
+        idx = idx[: indices_of_kind(P.ng, P.n, P.kind, OPEN, idx)].copy()
         if idx.size == 0:
             return
         inside = np.where(P.x[idx] < 0.5 * self.lay.length, self.dx, self.lay.length - self.dx)

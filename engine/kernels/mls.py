@@ -5,6 +5,8 @@
 `quadratic_mls` reconstructs value and gradient with q = [1, x, z, x^2, xz, z^2]
 (method.md section 4), falling back to linear and then Shepard when the moment
 matrix is ill-conditioned (few neighbours, near the free surface).
+`quadratic_mls2` does the same for two fields at one point: the moment matrix and
+its elimination are shared, each field gets exactly what `quadratic_mls` gives it.
 """
 
 import numpy as np
@@ -106,3 +108,74 @@ def quadratic_mls(x0, z0, nbrs, cnt, x, z, rho, m, f, h, kernel):
         if ok:
             return coef[0], coef[1] / h, coef[2] / h, order
     return bv[0] / a[0, 0], 0.0, 0.0, 0
+
+
+@njit(cache=True)
+def _solve_sym2(a, b, c, n):
+    """_solve_sym for two right-hand sides b, c (the same operations on each): (x_b, x_c, ok)."""
+    mat = a[:n, :n].copy()
+    rb = b[:n].copy()
+    rc = c[:n].copy()
+    scale = 0.0
+    for i in range(n):
+        scale = max(scale, abs(mat[i, i]))
+    for col in range(n):
+        piv = col
+        for r in range(col + 1, n):
+            if abs(mat[r, col]) > abs(mat[piv, col]):
+                piv = r
+        if abs(mat[piv, col]) < _QUAD_RCOND_MIN * scale:
+            return rb, rc, False
+        if piv != col:
+            for k in range(n):
+                mat[col, k], mat[piv, k] = mat[piv, k], mat[col, k]
+            rb[col], rb[piv] = rb[piv], rb[col]
+            rc[col], rc[piv] = rc[piv], rc[col]
+        for r in range(col + 1, n):
+            f = mat[r, col] / mat[col, col]
+            for k in range(col, n):
+                mat[r, k] -= f * mat[col, k]
+            rb[r] -= f * rb[col]
+            rc[r] -= f * rc[col]
+    for r in range(n - 1, -1, -1):
+        sb = rb[r]
+        sc = rc[r]
+        for k in range(r + 1, n):
+            sb -= mat[r, k] * rb[k]
+            sc -= mat[r, k] * rc[k]
+        rb[r] = sb / mat[r, r]
+        rc[r] = sc / mat[r, r]
+    return rb, rc, True
+
+
+@njit(cache=True)
+def quadratic_mls2(x0, z0, nbrs, cnt, x, z, rho, m, f, g, h, kernel):
+    """quadratic_mls of fields f and g at (x0, z0) in one pass:
+    (f value, df/dx, df/dz, g value, dg/dx, dg/dz, order used)."""
+    a = np.zeros((6, 6))
+    bf = np.zeros((6,))
+    bg = np.zeros((6,))
+    q = np.zeros(6)
+    for k in range(cnt):
+        j = nbrs[k]
+        dx = (x[j] - x0) / h
+        dz = (z[j] - z0) / h
+        wv = kernel_w((x[j] - x0) ** 2 + (z[j] - z0) ** 2, h, kernel) * m[j] / rho[j]
+        q[0] = 1.0
+        q[1] = dx
+        q[2] = dz
+        q[3] = dx * dx
+        q[4] = dx * dz
+        q[5] = dz * dz
+        for r in range(6):
+            bf[r] += wv * q[r] * f[j]
+            bg[r] += wv * q[r] * g[j]
+            for c in range(6):
+                a[r, c] += wv * q[r] * q[c]
+    if a[0, 0] < _MIN_SUPPORT:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1
+    for order, nb in ((2, 6), (1, 3)):
+        cf, cg, ok = _solve_sym2(a, bf, bg, nb)
+        if ok:
+            return cf[0], cf[1] / h, cf[2] / h, cg[0], cg[1] / h, cg[2] / h, order
+    return bf[0] / a[0, 0], 0.0, 0.0, bg[0] / a[0, 0], 0.0, 0.0, 0
