@@ -11,7 +11,7 @@ every listed pair; the force pass of the same evaluation reuses it.
 Each row runs three loops: squared distances into pair_f[i], the kernel over that row
 in place (engine.kernels.smoothing.kernel_f_row: a loop without gathers, which the
 compiler vectorises, exp included), then the accumulation. Measured on paper-stokes
-(29.6k particles, 1 thread) this halves the pass against evaluating exp pair by pair.
+(29.6k particles, 1 thread) this cuts the pass by 40 % against calling exp pair by pair.
 """
 
 from numba import njit, prange
