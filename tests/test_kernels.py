@@ -16,7 +16,7 @@ from engine.kernels import smoothing
 from engine.cases import builtin_spec
 from engine.kernels.density_gradient import DET_MIN
 from engine.kernels.forces import FLUID, OPEN, WALL
-from engine.kernels.mls import linear_mls_weights, quadratic_mls
+from engine.kernels.mls import linear_mls_weights, quadratic_mls, quadratic_mls2
 from engine.neighbors import CellGrid, NeighborList, bin_particles
 from engine.simulation import Simulation
 from tests import naive
@@ -106,6 +106,46 @@ def test_kernel_f_is_the_derivative_of_kernel_w(kernel):
         f_r = smoothing.kernel_f(r * r, h, k) * r  # grad W = F r_ij, so dW/dr = F r
         assert abs(f_r - fd) < 1e-6 * peak, (kernel, r / h)
     assert smoothing.kernel_w(rc * rc, h, k) == 0.0 and smoothing.kernel_f(rc * rc, h, k) == 0.0
+
+
+def test_exp_neg_is_exp_to_one_ulp():
+    """The vectorisable exponential of the pair passes against NumPy's, over the Gaussian's range."""
+    y = np.concatenate([np.random.default_rng(5).uniform(0.0, 9.0, 20000), [0.0, 0.5 * math.log(2), 9.0, 30.0]])
+    from numba import njit
+
+    @njit
+    def run(y, out):
+        for i in range(y.size):
+            out[i] = smoothing.exp_neg(y[i])
+
+    out = np.empty_like(y)
+    run(y, out)
+    ref = np.exp(-y)
+    assert np.all(np.abs(out - ref) <= np.spacing(ref)), np.max(np.abs(out - ref) / np.spacing(ref))
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_kernel_rows_equal_the_scalar_kernels(kernel):
+    """kernel_f_row / kernel_w_row (in place over a row of r^2) give kernel_f / kernel_w to round-off,
+    and exactly 0 at and beyond the support."""
+    from numba import njit
+
+    @njit
+    def rows(r2f, r2w, h, k):
+        smoothing.kernel_f_row(r2f, r2f.size, h, k)
+        smoothing.kernel_w_row(r2w, r2w.size, h, k)
+
+    k = KERNELS[kernel]
+    h = 0.024
+    rc = smoothing.support_radius(k, h)
+    r = np.concatenate([np.random.default_rng(6).uniform(0, 1.1 * rc, 500), [0.0, rc, 1.05 * rc]])
+    f, w = r * r, r * r
+    rows(f, w, h, k)
+    f_ref = np.array([smoothing.kernel_f(v * v, h, k) for v in r])
+    w_ref = np.array([smoothing.kernel_w(v * v, h, k) for v in r])
+    np.testing.assert_allclose(f, f_ref, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(w, w_ref, rtol=1e-15, atol=0)
+    assert np.array_equal(f == 0.0, f_ref == 0.0) and np.array_equal(w == 0.0, w_ref == 0.0)
 
 
 @pytest.mark.parametrize("kernel", KERNELS)
@@ -214,6 +254,22 @@ def test_quadratic_mls_reproduces_a_quadratic_field(kernel, jitter):
         assert order == 2
         assert abs(val - _quadratic(x0, z0)) < 1e-8
         assert abs(fx - gx) < 1e-8 * abs(gx) + 1e-8 and abs(fz - gz) < 1e-8 * abs(gz) + 1e-8
+
+
+@pytest.mark.parametrize("count", [40, 6, 4, 2, 0])
+def test_quadratic_mls2_equals_quadratic_mls_of_each_field(count):
+    """Two fields in one pass give bit for bit what two quadratic_mls calls give, fallbacks included."""
+    rng = np.random.default_rng(11)
+    h, k = 0.024, smoothing.GAUSSIAN
+    x, z = rng.uniform(-2 * h, 2 * h, 40), rng.uniform(-2 * h, 2 * h, 40)
+    rho, m = 1000.0 + rng.uniform(-5, 5, 40), np.full(40, 0.4)
+    f, g = rng.normal(size=40), rng.normal(size=40)
+    nb = np.arange(count)
+    both = quadratic_mls2(0.001, -0.002, nb, count, x, z, rho, m, f, g, h, k)
+    one_f = quadratic_mls(0.001, -0.002, nb, count, x, z, rho, m, f, h, k)
+    one_g = quadratic_mls(0.001, -0.002, nb, count, x, z, rho, m, g, h, k)
+    assert both[:3] == one_f[:3] and both[3:6] == one_g[:3]
+    assert both[6] == one_f[3] == one_g[3]
 
 
 def test_quadratic_mls_falls_back_with_few_neighbours():
