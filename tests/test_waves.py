@@ -255,3 +255,18 @@ def test_miche_refusal_even_when_allowed():
 def test_mccowan_refusal():
     with pytest.raises(ValueError, match="McCowan"):
         waves.check_wave(0.085, 10.0, 0.1, "airy", allow_outside_validity=True)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+@pytest.mark.parametrize("depth,period", [(0.5, 1.2), (0.7, 2.0), (3.0, 1.0)])
+def test_u_velocity_equals_the_u_of_velocity(order, depth, period):
+    """The zones' u-only evaluation is the u of the (u, w) pair to round-off, ramp included."""
+    k = waves.wavenumber(period, depth)
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        x = rng.uniform(-0.1, 8.0)
+        z = rng.uniform(-depth, 0.08)
+        t = rng.uniform(-0.5, 10.0)
+        u_ref, _ = waves.velocity(x, z, t, 0.1, period, depth, k, order, 2 * period)
+        u = waves.u_velocity(x, z, t, 0.1, period, depth, k, order, 2 * period)
+        assert u == pytest.approx(u_ref, rel=1e-12, abs=1e-15)

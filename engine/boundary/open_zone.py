@@ -12,7 +12,7 @@ from numba import njit, prange
 
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.kernels.mls import quadratic_mls2
-from engine.waves.stokes import velocity
+from engine.waves.stokes import u_velocity
 
 
 @njit(cache=True)
@@ -101,7 +101,7 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
     inv_c2 = 1.0 / (c0 * c0)
     for q in prange(idx.shape[0]):
         i = idx[q]
-        ut, _ = velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
+        ut = u_velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
         u[i] = ut
         if order_used[q] >= 0:
             w[i] = w_node[q]

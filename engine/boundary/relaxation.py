@@ -9,7 +9,7 @@ import math
 from numba import njit, prange
 
 from engine.kernels.forces import FLUID
-from engine.waves.stokes import velocity
+from engine.waves.stokes import u_velocity
 
 _E1 = math.e - 1.0
 
@@ -46,7 +46,7 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
             a = a**power
         ut = 0.0
         if wave_target:
-            ut, _ = velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
+            ut = u_velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
             if wall_taper > 0.0:
                 ut *= min((1.0 - chi) * length / wall_taper, 1.0)
         u[i] = a * u[i] + (1.0 - a) * ut

@@ -283,6 +283,27 @@ def velocity(x, z, t, height, period, depth, k, order, t_ramp):
 
 
 @njit(cache=True)
+def u_velocity(x, z, t, height, period, depth, k, order, t_ramp):
+    """The horizontal velocity u of :func:`velocity` alone (m/s), with two exponentials and one
+    cosine instead of the pair's ten transcendentals: the relaxation zones and open particles
+    need only u, at every particle of the zones in every step."""
+    r = ramp(t, t_ramp)
+    if r == 0.0:
+        return 0.0
+    omega = 2.0 * math.pi / period
+    c = math.cos(k * x - omega * t)
+    den1 = -math.expm1(-2.0 * k * depth)
+    a = math.exp(k * z)
+    b = math.exp(-k * (z + 2.0 * depth))
+    u = 0.5 * height * omega * (a + b) / den1 * c
+    if order >= 2:
+        q = math.exp(-2.0 * k * depth)
+        ch2 = 8.0 * (a * a + b * b) * q / (den1 * den1 * den1 * den1)
+        u += 0.1875 * height * height * k * omega * ch2 * (2.0 * c * c - 1.0)
+    return u * r
+
+
+@njit(cache=True)
 def eta_array(x_arr, t, height, period, depth, k, order, t_ramp):
     """eta at each x of x_arr (m) at one time t (s); returns a new float64 array."""
     out = np.empty(x_arr.shape[0], dtype=np.float64)
