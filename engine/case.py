@@ -90,10 +90,11 @@ class NumericsSpec(_Strict):
     dt: PosFloat | None = None
     # how open (buffer) particles get their pressure: see engine/boundary/open_zone.py
     open_pressure: Literal["extrapolate", "orlanski", "orlanski_lagrangian"] = "extrapolate"
-    # relaxation zones blend u once per step with weight a_r(chi) (method.md section 4). With
-    # N steps per period the blend is applied as a_r^(N dt / T), i.e. as strong per unit time as
-    # one blend every T/N; null blends literally once per step (see engine/boundary/relaxation.py)
-    relaxation_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = None
+    # relaxation zones blend u with weight a_r(chi) (method.md section 4) applied as a_r^(N dt / T):
+    # as strong per unit time as one blend every T/N, whatever dt is. null blends literally once per
+    # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid
+    # and reflective (K_r 9 % against 3.7 % with N = 300 on paper-stokes; docs/method.md)
+    relaxation_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = 300.0
 
 
 def _check_name(v: str) -> str:
