@@ -28,7 +28,7 @@ from engine.kernels.density_gradient import N_GRAD_COMPONENTS
 from engine.kernels.forces import N_RATE_COMPONENTS
 from engine.neighbors import CellGrid, NeighborList, balanced_chunks, bin_particles, max_displacement2
 from engine.scene import Scene, build_scene
-from engine.scene.walls import count_behind_walls
+from engine.scene.walls import behind_walls
 
 PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "p", "m", "kind", "x_ref", "z_ref",
                    "x0", "z0", "u0", "w0", "rho_0", "ax", "az", "drho", "gradx", "gradz", "vol", "cell_id")
@@ -355,10 +355,13 @@ class Simulation:
             sc = self.scene
             # The ghost layer does not make a wall exactly impermeable: a particle may dip a fraction
             # of dx0 behind the wall line and come back. One more than dx0/2 behind it has crossed.
-            crossed = count_behind_walls(P.ng, P.n, P.x, P.z, P.kind, FLUID, sc.walls, sc.wall_normals,
-                                         0.5 * sc.dx)
+            crossed, i, depth = behind_walls(P.ng, P.n, P.x, P.z, P.kind, FLUID, sc.walls, sc.wall_normals,
+                                             0.5 * sc.dx)
             if crossed:
-                raise Diverged("wall_penetration", self.t, f"{crossed} fluid particle(s) behind a wall")
+                raise Diverged("wall_penetration", self.t,
+                               f"{crossed} fluid particle(s) behind a wall; the deepest {depth:.4f} m behind it "
+                               f"at x = {P.x[i]:.4f} m, z = {P.z[i]:.4f} m, moving at u = {P.u[i]:.3f}, "
+                               f"w = {P.w[i]:.3f} m/s")
         return dt
 
     # ------------------------------------------------------------ observation

@@ -47,9 +47,12 @@ def nearest_on_polyline(px: np.ndarray, pz: np.ndarray, poly: np.ndarray):
 
 
 @njit(cache=True)
-def count_behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol):
-    """Fluid particles whose signed distance to the nearest wall segment is below -tol."""
+def behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol):
+    """(count, i_deepest, depth): the fluid particles whose signed distance to the nearest wall
+    segment is below -tol, the one deepest behind (-1 when none) and how deep (m, >= 0)."""
     count = 0
+    worst_i = -1
+    worst = 0.0
     nseg = seg.shape[0] - 1
     for i in range(first, n):
         if kind[i] != fluid_kind:
@@ -70,4 +73,13 @@ def count_behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol):
                 sd = (x[i] - qx) * seg_n[s, 0] + (z[i] - qz) * seg_n[s, 1]
         if best < 1e299 and sd < -tol:
             count += 1
-    return count
+            if -sd > worst:
+                worst = -sd
+                worst_i = i
+    return count, worst_i, worst
+
+
+@njit(cache=True)
+def count_behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol):
+    """Fluid particles whose signed distance to the nearest wall segment is below -tol."""
+    return behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol)[0]
