@@ -14,6 +14,9 @@ from dataclasses import dataclass, field
 TENTH = 0.2048
 SHORT_TANK = {"tank.length": 2.46, "gauges": [{"name": "c", "x": 1.23}], "probes": []}
 ONE_WAVELENGTH_TANK = {"tank.length": 2.05, "gauges": [{"name": "c", "x": 1.0}], "probes": []}
+# the relaxation blend of method.md applied once per step (the default blends per unit time since
+# 71352b9); two must-fail cases fail only with it, their per-time counterparts survive (MUST_SURVIVE)
+LITERAL_BLEND = {"numerics.relaxation_steps_per_period": None}
 
 
 @dataclass(frozen=True)
@@ -42,10 +45,11 @@ MUST_FAIL = [
                   code="dt_bound", t_fail=1.3129,
                   why="fixed dt = 0.298 h/c0 (accepted) breaks 0.3 h/(c0 + |u|max) once the wave flows at 0.18 m/s"),
     StabilityCase("delta0_steep_wave", "paper-stokes",
-                  {"resolution.dx": 0.04, "duration": 10.0, "numerics.delta": 0.0, "wave.height": 0.18},
-                  code="density_out_of_band", t_fail=7.130, slow=True,
-                  why="delta = 0 with H = 0.18 m (H/L = 0.088, 68 % of Miche's limit); with delta = 0.1 the "
-                      "same wave runs 10 s (steep_wave_delta0.1)"),
+                  {"resolution.dx": 0.04, "duration": 15.0, "numerics.delta": 0.0, "wave.height": 0.18},
+                  code="wall_penetration", t_fail=10.951, slow=True,
+                  why="delta = 0 with H = 0.18 m (H/L = 0.088, 68 % of Miche's limit) over 15 s: a particle "
+                      "through the floor at 10.95 s; with delta = 0.1 the same wave runs 15 s "
+                      "(steep_wave_delta0.1) and fails only at 19.21 s (steep_wave_delta0.1_20s)"),
     StabilityCase("open_only_steep_wave", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 8.0, "boundary": "open_only", "wave.height": 0.24,
                    **ONE_WAVELENGTH_TANK},
@@ -53,19 +57,25 @@ MUST_FAIL = [
                   why="open_only (no relaxation zone, so tank.relaxation_length does not apply) with "
                       "H = 0.24 m in a one-wavelength tank: fluid crosses the floor"),
     StabilityCase("open_relaxation_tenth_wavelength", "paper-stokes",
-                  {"resolution.dx": 0.04, "duration": 40.0, "tank.relaxation_length": TENTH, **SHORT_TANK},
-                  code="water_level_drift", t_fail=29.38, slow=True,
-                  why="open_relaxation with zones L/10 long: the tank drains, the period-mean level falls by "
-                      "0.5 H (5 cm) at 29.4 s"),
+                  {"resolution.dx": 0.04, "duration": 40.0, "tank.relaxation_length": TENTH, **SHORT_TANK,
+                   **LITERAL_BLEND},
+                  code="water_level_drift", t_fail=30.48, slow=True,
+                  why="open_relaxation with zones L/10 long and the literal per-step blend: the tank drains, "
+                      "the period-mean level falls by 0.5 H (5 cm) at 30.5 s"),
 ]
 
 MUST_SURVIVE = [
+    StabilityCase("open_relaxation_tenth_wavelength_per_time_blend", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 40.0, "tank.relaxation_length": TENTH, **SHORT_TANK},
+                  status="completed", slow=True,
+                  why="zones L/10 long with the default per-time blend: completed 40 s, but the level fell "
+                      "47.6 mm (bound 50 mm): it survives, barely, where the literal blend drained at 29.4 s"),
     StabilityCase("cfl_0.6_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 0.6},
                   status="completed", why="control of the CFL cases: 3 x the default CFL still runs"),
     StabilityCase("fixed_dt_within_bound", "paper-stokes", {"resolution.dx": 0.04, "duration": 1.8, "numerics.dt": 5.5e-4},
                   status="completed", why="control of fixed_dt_fast_flow: dt = 0.254 h/c0 stays within the bound "
                                           "past the time (1.31 s) the other breaks it"),
-    StabilityCase("steep_wave_delta0.1", "paper-stokes", {"resolution.dx": 0.04, "duration": 10.0, "wave.height": 0.18},
+    StabilityCase("steep_wave_delta0.1", "paper-stokes", {"resolution.dx": 0.04, "duration": 15.0, "wave.height": 0.18},
                   status="completed", slow=True, why="control of delta0_steep_wave"),
     StabilityCase("paper_stokes_20s_dx0.04", "paper-stokes", {"resolution.dx": 0.04, "duration": 20.0},
                   status="completed", slow=True, why="control of open_relaxation_tenth_wavelength"),
@@ -81,6 +91,23 @@ MUST_SURVIVE = [
 # guard); delta = 0 with the paper's wave no longer fails in 20 s. Run with
 # `python -m tests.stability.table --found`.
 FOUND = [
+    StabilityCase("delta0_steep_wave_10s", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 10.0, "numerics.delta": 0.0, "wave.height": 0.18},
+                  status="completed", slow=True,
+                  why="the session-1 must-fail case (10 s): diverged at 7.13 s then; completes 10 s since the "
+                      "speed changes (round-off) with either relaxation blend (drift -12.8 / -18.9 mm), so it "
+                      "became the 15 s case"),
+    StabilityCase("steep_wave_delta0.1_20s", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 20.0, "wave.height": 0.18},
+                  code="density_out_of_band", t_fail=19.213, slow=True,
+                  why="delta = 0.1 with H = 0.18 m fails too, but at 19.21 s (delta = 0: 10.95 s)"),
+    StabilityCase("delta0_steeper_wave_20s", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 20.0, "numerics.delta": 0.0, "wave.height": 0.2},
+                  code="density_out_of_band", t_fail=9.588, slow=True,
+                  why="H = 0.2 m is past what dx0 = 0.04 m holds: delta = 0 fails at 9.59 s, delta = 0.1 at 10.78 s"),
+    StabilityCase("steeper_wave_delta0.1_20s", "paper-stokes",
+                  {"resolution.dx": 0.04, "duration": 20.0, "wave.height": 0.2},
+                  code="density_out_of_band", t_fail=10.781, slow=True, why="the control: fails too (10.78 s)"),
     StabilityCase("relaxation_only_tenth_wavelength", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 30.0, "boundary": "relaxation_only",
                    "tank.relaxation_length": TENTH, **SHORT_TANK},
