@@ -1,0 +1,37 @@
+"""Long runs that survive a killed session: one case as a checkpointed, resumable `run_case`.
+
+    python -m validation.run_long paper-stokes --set resolution.dx=0.02 --set duration=60 \\
+        --out runs/long/paper_stokes_60s_dx0.02 --checkpoint-every 2
+
+The particle state is written to OUT/checkpoint.npz every so many simulated seconds (atomically);
+running the same command again resumes from it (same case, engine version and Numba thread count
+give the same gauges as an uninterrupted run). Prints the summary's headline figures as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from workflows.runner import run_case
+from workflows.specs import parse_sets, resolve
+
+KEYS = ("status", "reason_code", "reason", "t_end", "wall_time_s", "mae_a", "mae_p", "reflection_coefficient",
+        "wave_height_m", "water_level_drift_m", "mass_change_rel", "particles", "particle_steps_per_s")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("case")
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--checkpoint-every", type=float, default=2.0, metavar="S")
+    args = ap.parse_args(argv)
+    spec = resolve(args.case, parse_sets(args.set))
+    s = run_case(spec, args.out, checkpoint_every_s=args.checkpoint_every)
+    print(json.dumps({k: s.get(k) for k in KEYS}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
