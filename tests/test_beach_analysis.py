@@ -321,8 +321,14 @@ def test_coarse_paper_beach_runs_up_and_stays_above_the_slope(tmp_path):
     from engine.simulation import Simulation
     from workflows.beach_observers import attach_beach_observers
 
+    # The literal per-step relaxation blend: at this coarse size the beach survives only ~4.5 s with
+    # either blend (literal: density at the run-up tongue at 4.49 s; per-time: a particle through the
+    # slope at x = 7.72 m at 4.64 s, docs/beach.md), and with the per-time default the first wave's
+    # run-up is still -1.8 mm at 4 s (it peaks at +2.5 mm at 4.2 s). The literal blend drives the first
+    # wave up the slope (+56 mm) inside the window this CI test can afford.
     spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None, "duration": 4.0,
                                         "wave.ramp_periods": 0.5, "tank.relaxation_length": 2.5,
+                                        "numerics.relaxation_steps_per_period": None,
                                         "gauges": [], "probes": []})
     sim = Simulation(spec)
     rec = attach_beach_observers(sim, spec)
