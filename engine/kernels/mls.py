@@ -49,9 +49,11 @@ def linear_mls_weights(x0, z0, nbrs, cnt, x, z, rho, m, h, kernel):
 
 @njit(cache=True)
 def _solve_sym(a, b, n):
-    """Gaussian elimination with partial pivoting on the leading n x n block; returns (x, ok)."""
+    """Gaussian elimination with partial pivoting on the leading n x n block of a, for the right-hand
+    sides b[:n, k] (each column gets the same operations); returns (x, ok)."""
     mat = a[:n, :n].copy()
     rhs = b[:n].copy()
+    nr = rhs.shape[1]
     scale = 0.0
     for i in range(n):
         scale = max(scale, abs(mat[i, i]))
@@ -65,26 +67,31 @@ def _solve_sym(a, b, n):
         if piv != col:
             for c in range(n):
                 mat[col, c], mat[piv, c] = mat[piv, c], mat[col, c]
-            rhs[col], rhs[piv] = rhs[piv], rhs[col]
+            for k in range(nr):
+                rhs[col, k], rhs[piv, k] = rhs[piv, k], rhs[col, k]
         for r in range(col + 1, n):
             f = mat[r, col] / mat[col, col]
             for c in range(col, n):
                 mat[r, c] -= f * mat[col, c]
-            rhs[r] -= f * rhs[col]
+            for k in range(nr):
+                rhs[r, k] -= f * rhs[col, k]
     for r in range(n - 1, -1, -1):
-        s = rhs[r]
-        for c in range(r + 1, n):
-            s -= mat[r, c] * rhs[c]
-        rhs[r] = s / mat[r, r]
+        for k in range(nr):
+            s = rhs[r, k]
+            for c in range(r + 1, n):
+                s -= mat[r, c] * rhs[c, k]
+            rhs[r, k] = s / mat[r, r]
     return rhs, True
 
 
 @njit(cache=True)
-def quadratic_mls(x0, z0, nbrs, cnt, x, z, rho, m, f, h, kernel):
-    """(value, df/dx, df/dz, order used) of field f at (x0, z0); order 2, 1 or 0 (Shepard), -1 none."""
+def _quadratic_fit(x0, z0, nbrs, cnt, x, z, rho, m, f, g, nf, h, kernel):
+    """The MLS of quadratic_mls for nf = 1 (f) or 2 (f and g) fields in one pass: (out, order) with
+    out[k] = (value, d/dx, d/dz) of field k; order 2, 1 or 0 (Shepard), -1 none (out zero)."""
     a = np.zeros((6, 6))
-    bv = np.zeros((6,))
+    bv = np.zeros((6, nf))
     q = np.zeros(6)
+    out = np.zeros((nf, 3))
     for k in range(cnt):
         j = nbrs[k]
         dx = (x[j] - x0) / h
@@ -97,85 +104,37 @@ def quadratic_mls(x0, z0, nbrs, cnt, x, z, rho, m, f, h, kernel):
         q[4] = dx * dz
         q[5] = dz * dz
         for r in range(6):
-            bv[r] += wv * q[r] * f[j]
+            bv[r, 0] += wv * q[r] * f[j]
+            if nf == 2:
+                bv[r, 1] += wv * q[r] * g[j]
             for c in range(6):
                 a[r, c] += wv * q[r] * q[c]
     if a[0, 0] < _MIN_SUPPORT:
-        return 0.0, 0.0, 0.0, -1
+        return out, -1
     # f^h(r) = q(r)^T A^-1 B F; at r0, q(r0) = e0 and dq/dx = e1 / h, dq/dz = e2 / h
     for order, nb in ((2, 6), (1, 3)):
         coef, ok = _solve_sym(a, bv, nb)
         if ok:
-            return coef[0], coef[1] / h, coef[2] / h, order
-    return bv[0] / a[0, 0], 0.0, 0.0, 0
+            for k in range(nf):
+                out[k, 0] = coef[0, k]
+                out[k, 1] = coef[1, k] / h
+                out[k, 2] = coef[2, k] / h
+            return out, order
+    for k in range(nf):
+        out[k, 0] = bv[0, k] / a[0, 0]
+    return out, 0
 
 
 @njit(cache=True)
-def _solve_sym2(a, b, c, n):
-    """_solve_sym for two right-hand sides b, c (the same operations on each): (x_b, x_c, ok)."""
-    mat = a[:n, :n].copy()
-    rb = b[:n].copy()
-    rc = c[:n].copy()
-    scale = 0.0
-    for i in range(n):
-        scale = max(scale, abs(mat[i, i]))
-    for col in range(n):
-        piv = col
-        for r in range(col + 1, n):
-            if abs(mat[r, col]) > abs(mat[piv, col]):
-                piv = r
-        if abs(mat[piv, col]) < _QUAD_RCOND_MIN * scale:
-            return rb, rc, False
-        if piv != col:
-            for k in range(n):
-                mat[col, k], mat[piv, k] = mat[piv, k], mat[col, k]
-            rb[col], rb[piv] = rb[piv], rb[col]
-            rc[col], rc[piv] = rc[piv], rc[col]
-        for r in range(col + 1, n):
-            f = mat[r, col] / mat[col, col]
-            for k in range(col, n):
-                mat[r, k] -= f * mat[col, k]
-            rb[r] -= f * rb[col]
-            rc[r] -= f * rc[col]
-    for r in range(n - 1, -1, -1):
-        sb = rb[r]
-        sc = rc[r]
-        for k in range(r + 1, n):
-            sb -= mat[r, k] * rb[k]
-            sc -= mat[r, k] * rc[k]
-        rb[r] = sb / mat[r, r]
-        rc[r] = sc / mat[r, r]
-    return rb, rc, True
+def quadratic_mls(x0, z0, nbrs, cnt, x, z, rho, m, f, h, kernel):
+    """(value, df/dx, df/dz, order used) of field f at (x0, z0); order 2, 1 or 0 (Shepard), -1 none."""
+    out, order = _quadratic_fit(x0, z0, nbrs, cnt, x, z, rho, m, f, f, 1, h, kernel)
+    return out[0, 0], out[0, 1], out[0, 2], order
 
 
 @njit(cache=True)
 def quadratic_mls2(x0, z0, nbrs, cnt, x, z, rho, m, f, g, h, kernel):
     """quadratic_mls of fields f and g at (x0, z0) in one pass:
     (f value, df/dx, df/dz, g value, dg/dx, dg/dz, order used)."""
-    a = np.zeros((6, 6))
-    bf = np.zeros((6,))
-    bg = np.zeros((6,))
-    q = np.zeros(6)
-    for k in range(cnt):
-        j = nbrs[k]
-        dx = (x[j] - x0) / h
-        dz = (z[j] - z0) / h
-        wv = kernel_w((x[j] - x0) ** 2 + (z[j] - z0) ** 2, h, kernel) * m[j] / rho[j]
-        q[0] = 1.0
-        q[1] = dx
-        q[2] = dz
-        q[3] = dx * dx
-        q[4] = dx * dz
-        q[5] = dz * dz
-        for r in range(6):
-            bf[r] += wv * q[r] * f[j]
-            bg[r] += wv * q[r] * g[j]
-            for c in range(6):
-                a[r, c] += wv * q[r] * q[c]
-    if a[0, 0] < _MIN_SUPPORT:
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1
-    for order, nb in ((2, 6), (1, 3)):
-        cf, cg, ok = _solve_sym2(a, bf, bg, nb)
-        if ok:
-            return cf[0], cf[1] / h, cf[2] / h, cg[0], cg[1] / h, cg[2] / h, order
-    return bf[0] / a[0, 0], 0.0, 0.0, bg[0] / a[0, 0], 0.0, 0.0, 0
+    out, order = _quadratic_fit(x0, z0, nbrs, cnt, x, z, rho, m, f, g, 2, h, kernel)
+    return out[0, 0], out[0, 1], out[0, 2], out[1, 0], out[1, 1], out[1, 2], order
