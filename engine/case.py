@@ -95,6 +95,10 @@ class NumericsSpec(_Strict):
     # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid
     # and reflective (K_r 9 % against 3.7 % with N = 300 on paper-stokes; docs/method.md)
     relaxation_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = 300.0
+    # a PI controller holds the tank's period-mean fluid mass at its still-water value with a uniform
+    # current at one open boundary, time constant this many wave periods; null: off (then a prescribed
+    # velocity has no restoring force on the mean level: engine/boundary/level_control.py)
+    level_control_periods: Annotated[float, Field(ge=0.5, le=1000, allow_inf_nan=False)] | None = 3.0
 
 
 def _check_name(v: str) -> str:

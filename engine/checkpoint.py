@@ -128,6 +128,8 @@ def state_dict(sim) -> dict:
     if b is not None:
         for name in BOUNDARY_COUNTERS:
             st[f"boundary.{name}"] = int(getattr(b, name))
+        for name, v in b.extra_state().items():
+            st[f"boundary.extra.{name}"] = v
     return st
 
 
@@ -172,6 +174,7 @@ def check_compatible(sim, state: dict) -> None:
     missing_keys = [k for k in REQUIRED + tuple(f"p.{f}" for f in PARTICLE_FIELDS) if k not in state]
     if sim.boundary is not None:
         missing_keys += [f"boundary.{c}" for c in BOUNDARY_COUNTERS if f"boundary.{c}" not in state]
+        missing_keys += [f"boundary.extra.{c}" for c in sim.boundary.extra_state() if f"boundary.extra.{c}" not in state]
     if missing_keys:
         raise ValueError(f"checkpoint lacks {', '.join(missing_keys[:5])}{' ...' if len(missing_keys) > 5 else ''}")
     n = int(_scalar(state["n"]))
@@ -279,3 +282,5 @@ def load_state(sim, state: dict) -> None:
     if b is not None:
         for name in BOUNDARY_COUNTERS:
             setattr(b, name, int(_scalar(state[f"boundary.{name}"])))
+        pre = "boundary.extra."
+        b.load_extra_state({k[len(pre):]: v for k, v in state.items() if k.startswith(pre)})

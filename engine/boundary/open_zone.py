@@ -90,8 +90,9 @@ def node_fields(idx, node_x, node_z, nbr, nnb, x, z, rho, m, w, p, h, kernel,
 @njit(parallel=True, cache=True)
 def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_node, order_used, node_x, node_z,
                        t, dt, c_w, rho0, c0, gravity, pressure_mode,
-                       height, period, depth, k, order, t_ramp):
-    """u from theory; w from the node; rho from the equation of state; P by
+                       height, period, depth, k, order, t_ramp, x_mid=0.0, u_in=0.0, u_out=0.0):
+    """u from theory, plus a uniform current (u_in at x < x_mid, u_out beyond: the mean-level control
+    of engine.boundary.level_control); w from the node; rho from the equation of state; P by
     mode 0: Orlanski's radiation condition as method.md states it, P += -C_w dt dP/dx|node
             (the wave travels in +x at both boundaries: inflow into the tank, outflow out of it);
     mode 1: first-order extrapolation from the node, P = P_node + grad P_node . (r - r_node)
@@ -102,7 +103,7 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
     for q in prange(idx.shape[0]):
         i = idx[q]
         ut = u_velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
-        u[i] = ut
+        u[i] = ut + (u_in if x[i] < x_mid else u_out)
         if order_used[q] >= 0:
             w[i] = w_node[q]
             if pressure_mode == 0:

@@ -17,6 +17,7 @@ import numpy as np
 
 from engine.boundary.open_zone import (indices_of_kind, node_fields, open_top_row, set_open_particles,
                                        species_by_position)
+from engine.boundary.level_control import LevelControl
 from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.neighbors import NeighborList
@@ -55,6 +56,14 @@ class WaveBoundary:
         self.layers_removed = 0
         self.node_fallbacks = 0
         self._scratch = np.empty(0, dtype=np.int64)
+        # mean-level control at the inflow when there is one (it is the inflow that under-delivers the
+        # wave's mass transport: level_control.py), else at the outflow; on the open particles only, so
+        # the mass enters at the boundary itself; a closed tank (relaxation_only) conserves its mass
+        self.level = None
+        self.u_in = self.u_out = 0.0  # uniform currents added to the prescribed velocity, +x
+        n_ctl = spec.numerics.level_control_periods
+        if n_ctl is not None and (self.inflow or self.outflow):
+            self.level = LevelControl(w.period, self.d, sim.rho0, n_ctl, sim.P.fluid_mass(0.0, lay.length))
         self._open_fields(0.0, 0.0)
 
     # -------------------------------------------------------------- hooks
@@ -66,6 +75,12 @@ class WaveBoundary:
 
     def after_step(self, t: float, dt: float) -> None:
         sim, P = self.sim, self.sim.P
+        if self.level is not None and self.level.update(t, P.fluid_mass(0.0, self.lay.length)):
+            # u_c > 0 carries fluid into the tank: +x at the inflow, -x at the outflow
+            if self.inflow:
+                self.u_in = self.level.u_c
+            else:
+                self.u_out = -self.level.u_c
         if self.relax:
             L = self.lay.relaxation_length
             taper_in = 0.0 if self.inflow else 3.0 * sim.h  # a wall behind R1 (relaxation_only)
@@ -176,9 +191,27 @@ class WaveBoundary:
                     sim.h, sim.kernel, w_node, p_node, gx, gz, used)
         self.node_fallbacks += int((used < 2).sum())
         set_open_particles(idx, P.x, P.z, P.u, P.w, P.p, P.rho, w_node, p_node, gx, gz, used, node_x, node_z,
-                           t, dt, self.c_w, sim.rho0, sim.c0, sim.gravity, self.pressure_mode, *self.wave)
+                           t, dt, self.c_w, sim.rho0, sim.c0, sim.gravity, self.pressure_mode, *self.wave,
+                           0.5 * self.lay.length, self.u_in, self.u_out)
 
     def report(self) -> dict:
-        return {"created": self.created, "deleted": self.deleted, "layers_added": self.layers_added,
-                "layers_removed": self.layers_removed, "node_fallbacks": self.node_fallbacks,
-                "pressure": [k for k, v in PRESSURE_MODES.items() if v == self.pressure_mode][0]}
+        out = {"created": self.created, "deleted": self.deleted, "layers_added": self.layers_added,
+               "layers_removed": self.layers_removed, "node_fallbacks": self.node_fallbacks,
+               "pressure": [k for k, v in PRESSURE_MODES.items() if v == self.pressure_mode][0]}
+        if self.level is not None:
+            out["level_control_current_m_s"] = self.level.u_c
+            out["level_control_current_max_m_s"] = self.level.u_c_max
+        return out
+
+    # ------------------------------------------------------ checkpoints
+    def extra_state(self) -> dict:
+        st = {"u_in": float(self.u_in), "u_out": float(self.u_out)}
+        if self.level is not None:
+            st.update({f"level.{k}": v for k, v in self.level.state_dict().items()})
+        return st
+
+    def load_extra_state(self, st: dict) -> None:
+        self.u_in = float(np.asarray(st["u_in"]).item())
+        self.u_out = float(np.asarray(st["u_out"]).item())
+        if self.level is not None:
+            self.level.load_state({k[len("level."):]: v for k, v in st.items() if k.startswith("level.")})

@@ -17,6 +17,9 @@ ONE_WAVELENGTH_TANK = {"tank.length": 2.05, "gauges": [{"name": "c", "x": 1.0}],
 # the relaxation blend of method.md applied once per step (the default blends per unit time since
 # 71352b9); two must-fail cases fail only with it, their per-time counterparts survive (MUST_SURVIVE)
 LITERAL_BLEND = {"numerics.relaxation_steps_per_period": None}
+# the mean-level controller (engine/boundary/level_control.py, on by default since it was added) off:
+# the drift cases measure what the open boundary does without it
+NO_LEVEL_CONTROL = {"numerics.level_control_periods": None}
 
 
 @dataclass(frozen=True)
@@ -58,7 +61,7 @@ MUST_FAIL = [
                       "H = 0.24 m in a one-wavelength tank: fluid crosses the floor"),
     StabilityCase("open_relaxation_tenth_wavelength", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 40.0, "tank.relaxation_length": TENTH, **SHORT_TANK,
-                   **LITERAL_BLEND},
+                   **LITERAL_BLEND, **NO_LEVEL_CONTROL},
                   code="water_level_drift", t_fail=30.48, slow=True,
                   why="open_relaxation with zones L/10 long and the literal per-step blend: the tank drains, "
                       "the period-mean level falls by 0.5 H (5 cm) at 30.5 s"),
