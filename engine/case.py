@@ -90,15 +90,20 @@ class NumericsSpec(_Strict):
     dt: PosFloat | None = None
     # how open (buffer) particles get their pressure: see engine/boundary/open_zone.py
     open_pressure: Literal["extrapolate", "orlanski", "orlanski_lagrangian"] = "extrapolate"
+    # how an open zone gets new particles: `refill` fills the free sites of its outer column (mass
+    # conserving); `clone` is the paper's rule, one 4 dx0 further out per particle that enters the
+    # tank, which empties the zone in an oscillating flow (engine/boundary/tank.py, docs/method.md)
+    open_creation: Literal["refill", "clone"] = "refill"
     # relaxation zones blend u with weight a_r(chi) (method.md section 4) applied as a_r^(N dt / T):
     # as strong per unit time as one blend every T/N, whatever dt is. null blends literally once per
     # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid
     # and reflective (K_r 9 % against 3.7 % with N = 300 on paper-stokes; docs/method.md)
     relaxation_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = 300.0
     # a PI controller holds the tank's period-mean fluid mass at its still-water value with a uniform
-    # current at one open boundary, time constant this many wave periods; null: off (then a prescribed
-    # velocity has no restoring force on the mean level: engine/boundary/level_control.py)
-    level_control_periods: Annotated[float, Field(ge=0.5, le=1000, allow_inf_nan=False)] | None = 3.0
+    # current at one open boundary, time constant this many wave periods; null (default): off. It
+    # compensated the clone rule's mass deficit; with the refill it raised the fluid-zone level
+    # (docs/method.md, engine/boundary/level_control.py)
+    level_control_periods: Annotated[float, Field(ge=0.5, le=1000, allow_inf_nan=False)] | None = None
 
 
 def _check_name(v: str) -> str:

@@ -75,16 +75,22 @@ def test_still_water_resumes_to_the_uninterrupted_gauges(tmp_path):
     assert sim.steps == plain.steps
 
 
-def test_paper_stokes_resumes_to_the_uninterrupted_gauges(tmp_path):
-    """Open boundary with creation/deletion of particles: counters and samples survive the checkpoint."""
-    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 2.0})
-    full, state = _checkpointed_run(spec, 1.0)  # the uninterrupted run (a checkpointer changes nothing, above)
+@pytest.mark.parametrize("control", [None, 0.5])
+def test_paper_stokes_resumes_to_the_uninterrupted_gauges(tmp_path, control):
+    """Open boundary with creation/deletion of particles: counters and samples survive the checkpoint;
+    with the mean-level controller on (0.5 periods: active from 1.2 s) its state survives too."""
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 2.0,
+                                         "numerics.level_control_periods": control})
+    full, state = _checkpointed_run(spec, 1.5 if control else 1.0)  # uninterrupted (a checkpointer changes nothing)
     assert full.status == "completed", full.reason
     sim, resumed = _resume(spec, state, tmp_path)
     _assert_same_series(full, resumed)
     for counter in ("created", "deleted", "layers_added", "layers_removed", "node_fallbacks"):
         assert resumed.extra[counter] == full.extra[counter], counter
     assert np.nanmax(np.abs(full.eta)) > 0.0  # the wave has reached the gauge
+    if control:
+        assert full.extra["level_control_current_m_s"] != 0.0
+        assert resumed.extra["level_control_current_m_s"] == full.extra["level_control_current_m_s"]
 
 
 def test_load_state_refuses_another_case_or_a_missing_observer():

@@ -65,3 +65,41 @@ def test_water_level_and_mass_drift_bounded(coarse_run):
     spec, sim, res, m = coarse_run
     assert abs(m["water_level_drift_m"]) < 0.05 * spec.wave.height
     assert abs(m["mass_change_rel"]) < 0.02
+
+
+def test_open_zones_stay_full_with_refill(coarse_run):
+    # the paper's clone rule emptied the inflow zone in an oscillating flow (15-20 % fewer particles
+    # per row after 4 s at dx0 = 0.01 m); refilling its outer column keeps it within 10 %
+    spec, sim, res, m = coarse_run
+    P = sim.P
+    from engine.kernels.forces import OPEN
+    s = slice(P.ng, P.n)
+    is_open = P.kind[s] == OPEN
+    x = P.x[s]
+    from engine.waves.stokes import eta as eta_th
+
+    b = sim.boundary
+    dx, L = sim.scene.dx, sim.scene.layout.length
+    for x_b, sel in ((-2 * dx, x < 0), (L + 2 * dx, x > L)):
+        # 4 columns of rows up to the theoretical surface at the zone's middle, now
+        nominal = 4 * (spec.water_depth + eta_th(x_b, sim.t, *b.wave)) / dx
+        n = int((is_open & sel).sum())
+        assert 0.9 * nominal - 2 <= n <= 1.2 * nominal + 2, (x_b, n, nominal)
+
+
+def test_free_sites_marks_sites_near_particles():
+    from engine.boundary.open_zone import free_sites
+
+    dx = 0.02
+    z_sites = -0.5 + (np.arange(10) + 0.5) * dx
+    x = np.array([0.0, 0.001, 0.05, 0.0])
+    z = np.array([z_sites[2] + 0.001, z_sites[5] - 0.015, z_sites[7], z_sites[9]])
+    kind = np.array([1, 1, 1, 3], dtype=np.int8)  # the last is DEAD: it blocks nothing
+    from engine.kernels.forces import DEAD, OPEN
+    kind[:3] = OPEN
+    kind[3] = DEAD
+    free = np.zeros(10, dtype=np.bool_)
+    free_sites(0, 4, x, z, kind, 0.0, z_sites, 0.9 * dx, free)
+    # particle 0 is 0.05 dx from site 2 (blocks it) and 0.95 dx from site 3; particle 1 is 0.75 dx
+    # below site 5 (blocks it) and 0.25 dx above site 4 (blocks it); particle 2 is 2.5 dx away
+    assert list(np.flatnonzero(~free)) == [2, 4, 5]

@@ -90,7 +90,8 @@ def node_fields(idx, node_x, node_z, nbr, nnb, x, z, rho, m, w, p, h, kernel,
 @njit(parallel=True, cache=True)
 def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_node, order_used, node_x, node_z,
                        t, dt, c_w, rho0, c0, gravity, pressure_mode,
-                       height, period, depth, k, order, t_ramp, x_mid=0.0, u_in=0.0, u_out=0.0):
+                       height, period, depth, k, order, t_ramp, x_mid=0.0, u_in=0.0, u_out=0.0,
+                       z_bottom_row=-math.inf):
     """u from theory, plus a uniform current (u_in at x < x_mid, u_out beyond: the mean-level control
     of engine.boundary.level_control); w from the node; rho from the equation of state; P by
     mode 0: Orlanski's radiation condition as method.md states it, P += -C_w dt dP/dx|node
@@ -106,6 +107,12 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
         u[i] = ut + (u_in if x[i] < x_mid else u_out)
         if order_used[q] >= 0:
             w[i] = w_node[q]
+            # The floor does not act on open particles (they feel no forces), and the node's one-sided
+            # MLS next to it can give a small downward w: at dx0 = 0.01 m an outflow open particle
+            # sank 5 mm into the floor and re-entered the tank there (wall_penetration at 6.71 s).
+            # Below the bottom row of the lattice an open particle may only rise.
+            if z[i] < z_bottom_row and w[i] < 0.0:
+                w[i] = 0.0
             if pressure_mode == 0:
                 p[i] = p[i] - dt * c_w * dpdx_node[q]
             elif pressure_mode == 2:
@@ -126,3 +133,30 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
         else:
             w[i] = 0.0  # no fluid around the node: the particle is above the water
         rho[i] = rho0 + p[i] * inv_c2
+
+
+@njit(cache=True)
+def free_sites(first, n, x, z, kind, x_site, z_sites, r_block, free):
+    """free[j] = True when no live mobile particle lies within r_block of (x_site, z_sites[j]).
+
+    The refill of an open zone's outer column (engine.boundary.tank): z_sites are spaced dx0 apart
+    from the bottom, r_block < dx0, so a particle blocks at most the two sites around its height."""
+    m = z_sites.shape[0]
+    for j in range(m):
+        free[j] = True
+    if m == 0:
+        return
+    z0 = z_sites[0]
+    dz = z_sites[1] - z_sites[0] if m > 1 else 1.0
+    r2 = r_block * r_block
+    for i in range(first, n):
+        if kind[i] == DEAD:
+            continue
+        ddx = x[i] - x_site
+        if ddx * ddx >= r2:
+            continue
+        jc = int(math.floor((z[i] - z0) / dz + 0.5))
+        for j in range(max(jc - 1, 0), min(jc + 2, m)):
+            ddz = z[i] - z_sites[j]
+            if ddx * ddx + ddz * ddz < r2:
+                free[j] = False

@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 
-from engine.boundary.open_zone import (indices_of_kind, node_fields, open_top_row, set_open_particles,
-                                       species_by_position)
+from engine.boundary.open_zone import (free_sites, indices_of_kind, node_fields, open_top_row,
+                                       set_open_particles, species_by_position)
 from engine.boundary.level_control import LevelControl
 from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN
@@ -44,6 +44,10 @@ class WaveBoundary:
         self.pressure_mode = PRESSURE_MODES[spec.numerics.open_pressure]
         self.relax = lay.relaxation_length > 0
         self.relax_n = spec.numerics.relaxation_steps_per_period
+        self.refill = spec.numerics.open_creation == "refill"
+        # the outer column's sites: dx0 apart from half a spacing above the floor
+        self.z_sites = -self.d + (np.arange(int((self.d + 2.0 * w.height) / self.dx) + 2) + 0.5) * self.dx
+        self._free = np.zeros(self.z_sites.size, dtype=np.bool_)
         self.inflow = lay.inflow_open
         self.outflow = lay.outflow_open
         # R2 exists for wave tanks; its target is the incident wave when the outflow is open
@@ -104,8 +108,60 @@ class WaveBoundary:
         # the deleted are tombstones: outside every fluid particle's support, compacted at the
         # next list rebuild
         self.deleted += n_dead
-        if n_in:
+        if self.refill:
+            self._refill(t)
+        elif n_in:
             self._create(entered[:n_in].copy())
+
+    def _refill(self, t: float) -> None:
+        """Fill the free sites of each open zone's outer column (x = -W + dx0/2 at the inflow,
+        length + W - dx0/2 at the outflow) up to dx0/2 below the theoretical surface there.
+
+        The paper's rule (`open_creation: clone`, _create) puts a new particle 4 dx0 out for each one
+        that enters the tank; in an oscillating flow most clones are carried back out and deleted,
+        and the zone empties: moving particles with the theory's (u, w) alone, the inflow zone lost
+        62 % of its particles in 12 periods and passed 40 % of the Stokes mass transport (dx0 =
+        0.02 m, paper-stokes), where filling the outer sites kept it full (97 %) and passed 93 %
+        (0.04 m: 93 %, 0.01 m: 94 %, zone 98-102 % full; docs/method.md).
+        A site is free when no particle lies within 0.9 dx0 of it. The new particles lie 3.5 dx0
+        from the tank, at the edge of fluid particles' support (the kernel there is 2e-4 of its
+        peak): like the clones they join the neighbour lists at the next rebuild."""
+        P = self.sim.P
+        zones = []
+        if self.inflow:
+            zones.append(-self.width + 0.5 * self.dx)
+        if self.outflow:
+            zones.append(self.lay.length + self.width - 0.5 * self.dx)
+        for x_c in zones:
+            level = eta_theory(x_c, t, *self.wave)
+            m = int(np.searchsorted(self.z_sites, level - 0.5 * self.dx, side="right"))
+            if m == 0:
+                continue
+            free = self._free[:m]
+            free_sites(P.ng, P.n, P.x, P.z, P.kind, x_c, self.z_sites[:m], 0.9 * self.dx, free)
+            k = int(free.sum())
+            if k == 0:
+                continue
+            zs = self.z_sites[:m][free]
+            if P.reserve(P.n + k):
+                self.sim.rebuild_needed = True
+            dst = slice(P.n, P.n + k)
+            rho0, g = self.sim.rho0, self.sim.gravity
+            P.x[dst] = x_c
+            P.z[dst] = zs
+            P.x_ref[dst] = x_c
+            P.z_ref[dst] = zs
+            P.u[dst] = 0.0
+            P.w[dst] = 0.0
+            P.p[dst] = rho0 * g * np.maximum(level - zs, 0.0)
+            P.rho[dst] = rho0 + P.p[dst] / self.sim.c0 ** 2
+            P.m[dst] = P.rho[dst] * self.dx * self.dx  # as the scene builds its hydrostatic lattice
+            P.vol[dst] = self.dx * self.dx
+            P.kind[dst] = OPEN
+            nnb = self.sim.nlist.nnb
+            nnb[P.n: min(P.n + k, nnb.size)] = 0
+            P.n += k
+            self.created += k
 
     def _index_scratch(self, n: int) -> np.ndarray:
         """An int64 work array of at least n entries (reused from step to step)."""
@@ -192,7 +248,7 @@ class WaveBoundary:
         self.node_fallbacks += int((used < 2).sum())
         set_open_particles(idx, P.x, P.z, P.u, P.w, P.p, P.rho, w_node, p_node, gx, gz, used, node_x, node_z,
                            t, dt, self.c_w, sim.rho0, sim.c0, sim.gravity, self.pressure_mode, *self.wave,
-                           0.5 * self.lay.length, self.u_in, self.u_out)
+                           0.5 * self.lay.length, self.u_in, self.u_out, -self.d + 0.5 * self.dx)
 
     def report(self) -> dict:
         out = {"created": self.created, "deleted": self.deleted, "layers_added": self.layers_added,

@@ -20,6 +20,9 @@ LITERAL_BLEND = {"numerics.relaxation_steps_per_period": None}
 # the mean-level controller (engine/boundary/level_control.py, on by default since it was added) off:
 # the drift cases measure what the open boundary does without it
 NO_LEVEL_CONTROL = {"numerics.level_control_periods": None}
+# the paper's particle creation (a clone 4 dx0 out per particle entering the tank; the default refills
+# the zone's outer column since session 3): the drift case measures the drain it causes
+CLONE_CREATION = {"numerics.open_creation": "clone"}
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,7 @@ MUST_FAIL = [
                       "H = 0.24 m in a one-wavelength tank: fluid crosses the floor"),
     StabilityCase("open_relaxation_tenth_wavelength", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 40.0, "tank.relaxation_length": TENTH, **SHORT_TANK,
-                   **LITERAL_BLEND, **NO_LEVEL_CONTROL},
+                   **LITERAL_BLEND, **NO_LEVEL_CONTROL, **CLONE_CREATION},
                   code="water_level_drift", t_fail=30.48, slow=True,
                   why="open_relaxation with zones L/10 long and the literal per-step blend: the tank drains, "
                       "the period-mean level falls by 0.5 H (5 cm) at 30.5 s"),
