@@ -4,6 +4,10 @@ test_must_fail.py and test_must_survive.py assert them; `python -m tests.stabili
 them and prints the table of docs/reliability.md (status, reason code, time of failure, wall time).
 Each `t_fail` is the simulated time at which the run was stopped when the case was measured (one Numba
 thread); tests only check it loosely (the code must be caught before `duration`).
+The wave rows' times were measured with the paper's particle creation (`open_creation: clone`, the
+default until session 3); the default now refills the open zones' outer columns, and only the drift
+case pins the old rule (CLONE_CREATION). The CI (non-slow) rows pass with the refill; the slow rows
+are to be re-measured with it (docs/reliability.md).
 """
 
 from __future__ import annotations
