@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from engine.boundary.open_zone import free_sites
+from engine.boundary.open_zone import free_sites, outer_column_sites
 from engine.kernels.forces import FLUID, OPEN
 from engine.waves.stokes import eta, velocity_arrays, wavenumber
 
@@ -41,7 +41,7 @@ def run(dx: float, rule: str, periods: float = 12.0, width_cols: int = 4, height
     x, z = X.ravel().copy(), Z.ravel().copy()
     is_open = x < 0
     n0 = int(is_open.sum())
-    z_sites = -depth + (np.arange(int((depth + 2 * height) / dx) + 2) + 0.5) * dx
+    z_sites = outer_column_sites(depth, height, dx)
     free = np.zeros(z_sites.size, dtype=np.bool_)
     x_c = -W + 0.5 * dx
     dt = 0.25 * dx  # s: |u| < 0.4 m/s moves a particle at most dx0/10 per step

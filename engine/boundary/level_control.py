@@ -51,9 +51,13 @@ class LevelControl:
         self.u_c = 0.0  # m/s, into the tank
         self.u_c_max = 0.0  # largest |u_c| so far, for the report
 
+    def due(self, t: float) -> bool:
+        """Whether a sample is due at t (the caller then measures the mass and calls update)."""
+        return t >= self.next_time - 1e-9 * self.dt_sample
+
     def update(self, t: float, mass: float) -> bool:
         """Take a sample if one is due at t (mass = fluid mass in the tank now); True if u_c changed."""
-        if t < self.next_time - 1e-9 * self.dt_sample:
+        if not self.due(t):
             return False
         self.buf[self.count % SAMPLES_PER_PERIOD] = mass
         self.count += 1

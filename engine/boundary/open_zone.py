@@ -8,6 +8,8 @@ fields at once; it falls back to linear and Shepard near the free surface).
 
 import math
 
+import numpy as np
+
 from numba import njit, prange
 
 from engine.kernels.forces import DEAD, FLUID, OPEN
@@ -133,6 +135,12 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
         else:
             w[i] = 0.0  # no fluid around the node: the particle is above the water
         rho[i] = rho0 + p[i] * inv_c2
+
+
+def outer_column_sites(depth, height, dx):
+    """Heights (m) of an open zone's outer-column sites: dx0 apart from dx0/2 above the floor to above
+    the highest crest (the refill uses those below the theoretical surface)."""
+    return -depth + (np.arange(int((depth + 2.0 * height) / dx) + 2) + 0.5) * dx
 
 
 @njit(cache=True)

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from engine.boundary.open_zone import (free_sites, indices_of_kind, node_fields, open_top_row,
-                                       set_open_particles, species_by_position)
+                                       outer_column_sites, set_open_particles, species_by_position)
 from engine.boundary.level_control import LevelControl
 from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN
@@ -45,11 +45,13 @@ class WaveBoundary:
         self.relax = lay.relaxation_length > 0
         self.relax_n = spec.numerics.relaxation_steps_per_period
         self.refill = spec.numerics.open_creation == "refill"
-        # the outer column's sites: dx0 apart from half a spacing above the floor
-        self.z_sites = -self.d + (np.arange(int((self.d + 2.0 * w.height) / self.dx) + 2) + 0.5) * self.dx
-        self._free = np.zeros(self.z_sites.size, dtype=np.bool_)
         self.inflow = lay.inflow_open
         self.outflow = lay.outflow_open
+        self.z_sites = outer_column_sites(self.d, w.height, self.dx)
+        self._free = np.zeros(self.z_sites.size, dtype=np.bool_)
+        # x of each open zone's outer column (the refill's sites)
+        self.outer_x = ([-self.width + 0.5 * self.dx] if self.inflow else []) + \
+                       ([lay.length + self.width - 0.5 * self.dx] if self.outflow else [])
         # R2 exists for wave tanks; its target is the incident wave when the outflow is open
         self.has_r2 = self.relax and spec.scene == "wave_tank"
         self.r2_wave_target = 1 if self.outflow else 0
@@ -79,7 +81,8 @@ class WaveBoundary:
 
     def after_step(self, t: float, dt: float) -> None:
         sim, P = self.sim, self.sim.P
-        if self.level is not None and self.level.update(t, P.fluid_mass(0.0, self.lay.length)):
+        if self.level is not None and self.level.due(t) and \
+                self.level.update(t, P.fluid_mass(0.0, self.lay.length)):
             # u_c > 0 carries fluid into the tank: +x at the inflow, -x at the outflow
             if self.inflow:
                 self.u_in = self.level.u_c
@@ -119,34 +122,26 @@ class WaveBoundary:
 
         The paper's rule (`open_creation: clone`, _create) puts a new particle 4 dx0 out for each one
         that enters the tank; in an oscillating flow most clones are carried back out and deleted,
-        and the zone empties: moving particles with the theory's (u, w) alone, the inflow zone lost
-        62 % of its particles in 12 periods and passed 40 % of the Stokes mass transport (dx0 =
-        0.02 m, paper-stokes), where filling the outer sites kept it full (97 %) and passed 93 %
-        (0.04 m: 93 %, 0.01 m: 94 %, zone 98-102 % full; docs/method.md).
+        and the zone empties: moving particles with the theory's (u, w) alone
+        (validation/open_zone_kinematics.py, paper-stokes, 12 periods, dx0 = 0.02 m) the inflow zone
+        ended 39 % full and passed 8.6 particles per period into the tank against 22.8 through a zone
+        too wide to empty; filling the outer sites kept it 104 % full and passed 23.2 (docs/method.md).
         A site is free when no particle lies within 0.9 dx0 of it. The new particles lie 3.5 dx0
         from the tank, at the edge of fluid particles' support (the kernel there is 2e-4 of its
         peak): like the clones they join the neighbour lists at the next rebuild."""
         P = self.sim.P
-        zones = []
-        if self.inflow:
-            zones.append(-self.width + 0.5 * self.dx)
-        if self.outflow:
-            zones.append(self.lay.length + self.width - 0.5 * self.dx)
-        for x_c in zones:
+        rho0, g, c0 = self.sim.rho0, self.sim.gravity, self.sim.c0
+        for x_c in self.outer_x:
             level = eta_theory(x_c, t, *self.wave)
             m = int(np.searchsorted(self.z_sites, level - 0.5 * self.dx, side="right"))
             if m == 0:
                 continue
             free = self._free[:m]
             free_sites(P.ng, P.n, P.x, P.z, P.kind, x_c, self.z_sites[:m], 0.9 * self.dx, free)
-            k = int(free.sum())
-            if k == 0:
-                continue
             zs = self.z_sites[:m][free]
-            if P.reserve(P.n + k):
-                self.sim.rebuild_needed = True
-            dst = slice(P.n, P.n + k)
-            rho0, g = self.sim.rho0, self.sim.gravity
+            if zs.size == 0:
+                continue
+            dst = self._append(zs.size)
             P.x[dst] = x_c
             P.z[dst] = zs
             P.x_ref[dst] = x_c
@@ -154,14 +149,22 @@ class WaveBoundary:
             P.u[dst] = 0.0
             P.w[dst] = 0.0
             P.p[dst] = rho0 * g * np.maximum(level - zs, 0.0)
-            P.rho[dst] = rho0 + P.p[dst] / self.sim.c0 ** 2
+            P.rho[dst] = rho0 + P.p[dst] / c0 ** 2
             P.m[dst] = P.rho[dst] * self.dx * self.dx  # as the scene builds its hydrostatic lattice
             P.vol[dst] = self.dx * self.dx
             P.kind[dst] = OPEN
-            nnb = self.sim.nlist.nnb
-            nnb[P.n: min(P.n + k, nnb.size)] = 0
-            P.n += k
-            self.created += k
+            P.n += zs.size
+            self.created += zs.size
+
+    def _append(self, k: int) -> slice:
+        """Room for k new particles after the last one (the caller fills them and raises P.n): the
+        arrays grow if needed (then the lists are rebuilt), and the new rows have no neighbours."""
+        P = self.sim.P
+        if P.reserve(P.n + k):
+            self.sim.rebuild_needed = True
+        nnb = self.sim.nlist.nnb
+        nnb[P.n: min(P.n + k, nnb.size)] = 0
+        return slice(P.n, P.n + k)
 
     def _index_scratch(self, n: int) -> np.ndarray:
         """An int64 work array of at least n entries (reused from step to step)."""
@@ -178,17 +181,13 @@ class WaveBoundary:
         L = self.lay.length
         shift = np.where(P.x[src] < 0.5 * L, -self.width, self.width)
         k = src.size
-        if P.reserve(P.n + k):
-            self.sim.rebuild_needed = True
-        dst = slice(P.n, P.n + k)
+        dst = self._append(k)
         for name in ("z", "u", "w", "rho", "p", "m", "vol"):
             getattr(P, name)[dst] = getattr(P, name)[src]
         P.x[dst] = P.x[src] + shift
         P.x_ref[dst] = P.x[dst]
         P.z_ref[dst] = P.z[dst]
         P.kind[dst] = OPEN
-        nnb = self.sim.nlist.nnb
-        nnb[P.n: min(P.n + k, nnb.size)] = 0
         P.n += k
         self.created += k
 
@@ -210,8 +209,7 @@ class WaveBoundary:
             top_row = top[:n_top].copy()
             if target - level > self.dx:
                 k = top_row.size
-                P.reserve(P.n + k)
-                dst = slice(P.n, P.n + k)
+                dst = self._append(k)
                 for name in ("x", "u", "w", "m", "vol"):
                     getattr(P, name)[dst] = getattr(P, name)[top_row]
                 P.z[dst] = P.z[top_row] + self.dx
