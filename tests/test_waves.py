@@ -270,3 +270,74 @@ def test_u_velocity_equals_the_u_of_velocity(order, depth, period):
         u_ref, _ = waves.velocity(x, z, t, 0.1, period, depth, k, order, 2 * period)
         u = waves.u_velocity(x, z, t, 0.1, period, depth, k, order, 2 * period)
         assert u == pytest.approx(u_ref, rel=1e-12, abs=1e-15)
+
+
+# --- pressure ----------------------------------------------------------------
+
+RHO = 1000.0
+
+
+def _euler_residuals(order, x, z, t, H, T, d, k, p_order=None):
+    """Residuals of the Euler equations Du/Dt + grad(P)/rho + g e_z (m/s^2) by central differences,
+    velocities of `order`, pressure of `p_order` (default the same)."""
+    p_order = order if p_order is None else p_order
+    h = 1e-6
+    vel = lambda xx, zz, tt: waves.velocity(xx, zz, tt, H, T, d, k, order, 0.0)  # noqa: E731
+    pr = lambda xx, zz: waves.pressure(xx, zz, t, H, T, d, k, p_order, 0.0, RHO, G)  # noqa: E731
+    u, w = vel(x, z, t)
+    dt_ = [(a - b) / (2 * h) for a, b in zip(vel(x, z, t + h), vel(x, z, t - h))]
+    dx_ = [(a - b) / (2 * h) for a, b in zip(vel(x + h, z, t), vel(x - h, z, t))]
+    dz_ = [(a - b) / (2 * h) for a, b in zip(vel(x, z + h, t), vel(x, z - h, t))]
+    dpdx = (pr(x + h, z) - pr(x - h, z)) / (2 * h)
+    dpdz = (pr(x, z + h) - pr(x, z - h)) / (2 * h)
+    conv = order >= 2  # the linear equations drop the convective terms
+    rx = dt_[0] + conv * (u * dx_[0] + w * dz_[0]) + dpdx / RHO
+    rz = dt_[1] + conv * (u * dx_[1] + w * dz_[1]) + dpdz / RHO + G
+    return rx, rz
+
+
+def test_pressure_still_water_is_hydrostatic():
+    H, T, d = PAPER["height"], PAPER["period"], PAPER["depth"]
+    k = waves.wavenumber(T, d)
+    for z in (-0.5, -0.2, -0.01):
+        # before the ramp starts (t < 0) there is no wave
+        assert waves.pressure(1.0, z, -1.0, H, T, d, k, 2, 2.4, RHO, G) == pytest.approx(-RHO * G * z, rel=1e-12)
+    assert waves.pressure(1.0, 0.01, -1.0, H, T, d, k, 2, 2.4, RHO, G) == 0.0  # above the surface
+
+
+def test_pressure_satisfies_linear_momentum_exactly():
+    # Airy: du/dt = -(1/rho) dP/dx and dw/dt = -(1/rho) dP/dz - g hold exactly below z = 0
+    H, T, d = PAPER["height"], PAPER["period"], PAPER["depth"]
+    k = waves.wavenumber(T, d)
+    scale = G * k * H / 2  # the size of the terms
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        x, z, t = rng.uniform(0, 6), rng.uniform(-d, -0.06), rng.uniform(0, 10)
+        rx, rz = _euler_residuals(1, x, z, t, H, T, d, k)
+        assert abs(rx) < 1e-5 * scale and abs(rz) < 1e-5 * scale
+
+
+def test_second_order_pressure_balances_the_nonlinear_terms():
+    # Stokes 2 velocities with the Stokes 2 pressure leave an O(H^3) residual of the full Euler
+    # equations; with the linear pressure it is O(H^2): at the paper's wave (kH/2 = 0.15) the
+    # second-order residual must be well under a third of the first-order one
+    H, T, d = PAPER["height"], PAPER["period"], PAPER["depth"]
+    k = waves.wavenumber(T, d)
+    rng = np.random.default_rng(3)
+    r2 = r1 = 0.0
+    for _ in range(40):
+        x, z, t = rng.uniform(0, 6), rng.uniform(-d, -0.06), rng.uniform(0, 10)
+        r2 = max(r2, *map(abs, _euler_residuals(2, x, z, t, H, T, d, k)))
+        r1 = max(r1, *map(abs, _euler_residuals(2, x, z, t, H, T, d, k, p_order=1)))
+    assert r1 > 0.02 * G * k * H / 2  # the second-order terms matter at this steepness
+    assert r2 < r1 / 3
+
+
+def test_pressure_nearly_vanishes_at_the_theoretical_surface():
+    # the dynamic free-surface condition, to the theory's order: |P(eta)| << rho g H / 2
+    H, T, d = PAPER["height"], PAPER["period"], PAPER["depth"]
+    k = waves.wavenumber(T, d)
+    for t in np.linspace(0, T, 13):
+        e = waves.eta(1.0, t, H, T, d, k, 2, 0.0)
+        p = waves.pressure(1.0, e - 1e-9, t, H, T, d, k, 2, 0.0, RHO, G)
+        assert abs(p) < 0.05 * RHO * G * H / 2  # 9 Pa of 490 at the paper's wave

@@ -14,6 +14,7 @@ from numba import njit, prange
 
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.kernels.mls import quadratic_mls2
+from engine.waves.stokes import pressure as p_theory
 from engine.waves.stokes import u_velocity
 
 
@@ -100,7 +101,9 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
             (the wave travels in +x at both boundaries: inflow into the tank, outflow out of it);
     mode 1: first-order extrapolation from the node, P = P_node + grad P_node . (r - r_node)
             (Tafuni et al. 2018), the default: it was stable where mode 0 drifted (docs/validation.md);
-    mode 2: Orlanski for a particle that moves with (u, w): dP/dt = -(C_w - u) dP/dx + w dP/dz.
+    mode 2: Orlanski for a particle that moves with (u, w): dP/dt = -(C_w - u) dP/dx + w dP/dz;
+    mode 3: the theory's pressure (engine.waves.stokes.pressure) at the particle;
+    mode 4: the theory's at the inflow (x < x_mid), mode 1 at the outflow.
     """
     inv_c2 = 1.0 / (c0 * c0)
     for q in prange(idx.shape[0]):
@@ -115,7 +118,9 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
             # Below the bottom row of the lattice an open particle may only rise.
             if z[i] < z_bottom_row and w[i] < 0.0:
                 w[i] = 0.0
-            if pressure_mode == 0:
+            if pressure_mode == 3 or (pressure_mode == 4 and x[i] < x_mid):
+                p[i] = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, rho0, gravity)
+            elif pressure_mode == 0:
                 p[i] = p[i] - dt * c_w * dpdx_node[q]
             elif pressure_mode == 2:
                 p[i] = p[i] + dt * (-(c_w - u[i]) * dpdx_node[q] + w[i] * dpdz_node[q])

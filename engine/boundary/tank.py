@@ -25,7 +25,8 @@ from engine.waves.stokes import eta as eta_theory
 from engine.waves.stokes import theory_order, wavenumber
 
 BETA = 3.5
-PRESSURE_MODES = {"orlanski": 0, "extrapolate": 1, "orlanski_lagrangian": 2}
+PRESSURE_MODES = {"orlanski": 0, "extrapolate": 1, "orlanski_lagrangian": 2, "theory": 3,
+                  "theory_inflow": 4}
 
 
 class WaveBoundary:

@@ -304,6 +304,31 @@ def u_velocity(x, z, t, height, period, depth, k, order, t_ramp):
 
 
 @njit(cache=True)
+def pressure(x, z, t, height, period, depth, k, order, t_ramp, rho, g):
+    """Pressure (Pa, gauge) at x, z (m, up from still water), time t: hydrostatic plus the wave's
+    dynamic part, second-order Stokes (Dean & Dalrymple):
+      P = -rho g z + rho g (H/2) cosh k(z+d)/cosh kd cos th
+          + (3/4) rho g (pi H^2/L)/sinh 2kd [cosh 2k(z+d)/sinh^2 kd - 1/3] cos 2th
+          - (1/4) rho g (pi H^2/L)/sinh 2kd [cosh 2k(z+d) - 1];
+    the wave part multiplied by ramp(t, t_ramp); 0 above the theoretical surface eta(x, t)."""
+    if z > eta(x, t, height, period, depth, k, order, t_ramp):
+        return 0.0
+    r = ramp(t, t_ramp)
+    omega = 2.0 * math.pi / period
+    theta = k * x - omega * t
+    # cosh k(z+d)/cosh kd, overflow-free
+    ch = (math.exp(k * z) + math.exp(-k * (z + 2.0 * depth))) / (1.0 + math.exp(-2.0 * k * depth))
+    p = -rho * g * z + r * rho * g * 0.5 * height * ch * math.cos(theta)
+    if order >= 2:
+        kd = k * depth
+        a = rho * g * k * height * height / 2.0 / math.sinh(2.0 * kd)  # rho g (pi H^2 / L) / sinh 2kd
+        c2 = math.cosh(2.0 * k * (z + depth))
+        p += r * (0.75 * a * (c2 / math.sinh(kd) ** 2 - 1.0 / 3.0) * math.cos(2.0 * theta)
+                  - 0.25 * a * (c2 - 1.0))
+    return max(p, 0.0)
+
+
+@njit(cache=True)
 def eta_array(x_arr, t, height, period, depth, k, order, t_ramp):
     """eta at each x of x_arr (m) at one time t (s); returns a new float64 array."""
     out = np.empty(x_arr.shape[0], dtype=np.float64)
