@@ -6,6 +6,7 @@ chi = |x - x_r| / L_r with x_r the zone's fluid-side edge (a_r = 1 there, 0 at t
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from engine.kernels.forces import FLUID
@@ -23,24 +24,27 @@ def blend_factor(chi, beta):
     return 1.0 - (math.exp(chi**beta) - 1.0) / _E1
 
 
-@njit(parallel=True, cache=True)
-def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_target,
-               height, period, depth, k, order, t_ramp, beta, wall_taper, power=1.0):
-    """Blend u of fluid particles with 0 <= chi <= 1, chi = direction * (x_edge - x) / length.
-
-    direction = +1 for R1 (the zone lies at x < x_edge), -1 for R2 (x > x_edge).
-    wave_target: 1 blends towards the incident wave, 0 towards still water.
-    wall_taper > 0: a wall stands at the zone's outer end (relaxation_only); the target
-    velocity is tapered linearly to zero over that distance from it, or it would drive
-    particles through the wall.
-    power: the blend weight is a_r^power (power = N dt / T for relaxation_steps_per_period = N).
-    """
-    for i in prange(first, n):
+@njit(cache=True)
+def zone_members(first, n, kind, x, x_edge, length, direction, out):
+    """Indices of the fluid particles with 0 < chi <= 1 into out (increasing order); returns the count."""
+    cnt = 0
+    for i in range(first, n):
         if kind[i] != FLUID:
             continue
         chi = direction * (x_edge - x[i]) / length
         if chi <= 0.0 or chi > 1.0:
             continue
+        out[cnt] = i
+        cnt += 1
+    return cnt
+
+
+@njit(parallel=True, cache=True)
+def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
+                   height, period, depth, k, order, t_ramp, beta, wall_taper, power):
+    for q in prange(idx.shape[0]):
+        i = idx[q]
+        chi = direction * (x_edge - x[i]) / length
         a = blend_factor(chi, beta)
         if power != 1.0:
             a = a**power
@@ -50,3 +54,27 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
             if wall_taper > 0.0:
                 ut *= min((1.0 - chi) * length / wall_taper, 1.0)
         u[i] = a * u[i] + (1.0 - a) * ut
+
+
+@njit(cache=True)
+def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_target,
+               height, period, depth, k, order, t_ramp, beta, wall_taper, power=1.0, scratch=None):
+    """Blend u of fluid particles with 0 < chi <= 1, chi = direction * (x_edge - x) / length.
+
+    direction = +1 for R1 (the zone lies at x < x_edge), -1 for R2 (x > x_edge).
+    wave_target: 1 blends towards the incident wave, 0 towards still water.
+    wall_taper > 0: a wall stands at the zone's outer end (relaxation_only); the target
+    velocity is tapered linearly to zero over that distance from it, or it would drive
+    particles through the wall.
+    power: the blend weight is a_r^power (power = N dt / T for relaxation_steps_per_period = N).
+    scratch: an int64 work array of at least n entries (allocated when None).
+
+    The zone's particles are gathered first and the blend runs in parallel over them: particles
+    are stored in cell order, so a zone is one contiguous stretch of the arrays, and a parallel
+    loop over all of them gave one thread the whole zone (no gain from a second thread, measured).
+    """
+    if scratch is None:
+        scratch = np.empty(n, dtype=np.int64)
+    cnt = zone_members(first, n, kind, x, x_edge, length, direction, scratch)
+    _relax_members(scratch[:cnt], x, z, u, t, x_edge, length, direction, wave_target,
+                   height, period, depth, k, order, t_ramp, beta, wall_taper, power)

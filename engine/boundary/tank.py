@@ -94,10 +94,12 @@ class WaveBoundary:
             taper_in = 0.0 if self.inflow else 3.0 * sim.h  # a wall behind R1 (relaxation_only)
             taper_out = 0.0 if self.outflow else 3.0 * sim.h
             power = 1.0 if self.relax_n is None else self.relax_n * dt / self.wave[1]
-            relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA, taper_in, power)
+            scratch = self._index_scratch(P.n)
+            relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA, taper_in, power,
+                       scratch)
             if self.has_r2:
                 relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, self.lay.length - L, L, -1.0,
-                           self.r2_wave_target, *self.wave, BETA, taper_out, power)
+                           self.r2_wave_target, *self.wave, BETA, taper_out, power, scratch)
         if self.inflow or self.outflow:
             self._species(t)
             self._top_layers(t)
