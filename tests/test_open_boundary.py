@@ -19,7 +19,8 @@ from validation.analysis import analyse
 
 @pytest.fixture(scope="module")
 def coarse_run():
-    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 8.0})
+    # 9.5 s: the analysis window opens at 6.35 s (ramp, travel from x = 0, one period)
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 9.5})
     sim = Simulation(spec)
     res = sim.run()
     return spec, sim, res, analyse(spec, res.times, res.eta, res.mass)

@@ -33,7 +33,13 @@ def reference_series(spec: CaseSpec, times: np.ndarray) -> np.ndarray:
 
 
 def analysis_window(spec: CaseSpec, x_gauge: float | None = None) -> tuple[float, float]:
-    """[t0, t1]: after the ramp and the travel time from R1's fluid-side edge, plus one period."""
+    """[t0, t1]: after the ramp, the travel time at the group velocity from the open boundary
+    (x = 0, where R1 imposes the theory fully), plus one period.
+
+    The travel counted from R1's fluid-side edge (the rule until session 4) let the wave's front into
+    the window: on paper-stokes (gauge 3.015 m, 10 s) the extrema at 4.8-6.0 s were 6-10 % of H/2 off
+    against 1-3 % after 6.5 s, at dx0 = 0.04, 0.02 and 0.01 m alike (docs/validation.md): the
+    relaxation zone is weakest at its fluid-side edge, so the developed wave starts out at x = 0."""
     if spec.analysis.window is not None:
         return spec.analysis.window
     if spec.scene == "still_water":
@@ -41,7 +47,7 @@ def analysis_window(spec: CaseSpec, x_gauge: float | None = None) -> tuple[float
     lay = layout(spec)
     T = spec.wave.period
     xg = x_gauge if x_gauge is not None else lay.fluid_x1
-    travel = max(xg - lay.fluid_x0, 0.0) / group_velocity(T, spec.water_depth)
+    travel = max(xg, 0.0) / group_velocity(T, spec.water_depth)
     t0 = spec.wave.ramp_periods * T + travel + T
     return (min(t0, spec.duration), spec.duration)
 

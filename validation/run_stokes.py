@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     ap.add_argument("--coarse", action="store_true", help="CI size: dx0 = 0.04 m, 8 s")
     args = ap.parse_args(argv)
     if args.coarse:
-        args.dx, args.duration = [0.04], 8.0
+        args.dx, args.duration = [0.04], 9.5
     print(HEADER, flush=True)
     for boundary in args.boundary:
         for dx in args.dx:

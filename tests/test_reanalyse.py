@@ -1,0 +1,49 @@
+"""validation.reanalyse: metrics recomputed from a run's files with the current rules."""
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+import yaml
+
+from engine.cases import builtin_spec
+from validation.analysis import analysis_window, reference_series
+from validation.reanalyse import main, reanalyse
+
+
+def _write_run(d, spec, eta, summary=None):
+    d.mkdir()
+    (d / "case.yaml").write_text(yaml.safe_dump(spec.model_dump(mode="json")))
+    t = np.arange(eta.shape[0]) * 0.02
+    xr.Dataset({"eta": (("time", "gauge"), eta)},
+               coords={"time": t, "gauge": [g.name for g in spec.gauges]}).to_netcdf(d / "gauges.nc")
+    if summary is not None:
+        (d / "summary.json").write_text(json.dumps(summary))
+
+
+def test_a_shifted_wave_gives_the_shift_as_mae_a(tmp_path):
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 12.0})
+    t = np.arange(601) * 0.02
+    ref = reference_series(spec, t)
+    shift = 0.002  # 2 mm up at every gauge: every extremum off by 2 mm = 4 % of H/2
+    _write_run(tmp_path / "run", spec, ref + shift, {"mae_a": 0.5, "n_extrema": 3})
+    r = reanalyse(tmp_path / "run")
+    assert r["now"]["mae_a"] == pytest.approx(shift / (spec.wave.height / 2), rel=1e-3)
+    assert r["now"]["mae_p"] == pytest.approx(0.0, abs=1e-3)
+    assert r["stored"]["mae_a"] == 0.5  # the stored figure is reported, not replaced
+    assert r["window"][0] == pytest.approx(analysis_window(spec, spec.gauges[0].x)[0])
+    assert r["now"]["n_extrema"] >= 8
+
+
+def test_the_window_counts_the_travel_from_the_open_boundary():
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 20.0})
+    from engine.waves import group_velocity
+
+    t0, _ = analysis_window(spec, 3.015)
+    assert t0 == pytest.approx(2 * 1.2 + 3.015 / group_velocity(1.2, 0.5) + 1.2, rel=1e-12)
+
+
+def test_a_directory_without_the_files_is_exit_2(tmp_path, capsys):
+    assert main([str(tmp_path)]) == 2
+    assert "lacks case.yaml or gauges.nc" in capsys.readouterr().err

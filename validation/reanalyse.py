@@ -1,0 +1,77 @@
+"""Recompute the metrics of finished runs from their files, with the analysis rules of this version.
+
+    python -m validation.reanalyse runs/s4/p04_theory var/store/runs/222a065d788d1304 ...
+
+Each directory needs case.yaml (the resolved case) and gauges.nc (time, eta, mass); its summary.json,
+when present, gives the figures the run was stored with, printed beside the new ones. Nothing is
+written: the stored results stay as they were computed. Used when an analysis rule changes (the
+analysis window of session 4, validation/analysis.py) to put old runs on the new footing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from engine.case import CaseSpec
+from validation.analysis import analyse, analysis_window
+
+KEYS = ("mae_a", "mae_p", "n_extrema", "reflection_coefficient", "wave_height_m", "water_level_drift_m",
+        "mass_change_rel")
+
+
+def reanalyse(run_dir: Path) -> dict:
+    """{"case", "window", "stored": {...}, "now": {...}} for one run directory."""
+    import xarray as xr
+
+    spec = CaseSpec.model_validate(yaml.safe_load((run_dir / "case.yaml").read_text()))
+    with xr.open_dataset(run_dir / "gauges.nc", decode_times=False) as ds:
+        times = np.asarray(ds["time"].values, dtype=np.float64)
+        eta = np.asarray(ds["eta"].values, dtype=np.float64).reshape(times.size, -1)
+        mass = np.asarray(ds["mass"].values, dtype=np.float64) if "mass" in ds else np.zeros(0)
+    now = analyse(spec, times, eta, mass)
+    stored = {}
+    if (run_dir / "summary.json").exists():
+        stored = json.loads((run_dir / "summary.json").read_text())
+    win = analysis_window(spec, spec.gauges[0].x) if spec.gauges else None
+    return {"case": spec.name, "dx": spec.resolution.dx, "t_end": float(times[-1]) if times.size else None,
+            "window": [win[0], min(win[1], float(times[-1]))] if win and times.size else None,
+            "stored": {k: stored.get(k) for k in KEYS}, "now": {k: now.get(k) for k in KEYS}}
+
+
+def _pct(v) -> str:
+    return "–" if v is None else f"{100 * v:.2f} %"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", type=Path, help="run directories (case.yaml + gauges.nc)")
+    ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    args = ap.parse_args(argv)
+    out = []
+    for d in args.runs:
+        if not (d / "case.yaml").exists() or not (d / "gauges.nc").exists():
+            print(f"error: {d} lacks case.yaml or gauges.nc", file=sys.stderr)
+            return 2
+        out.append({"run": str(d), **reanalyse(d)})
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return 0
+    print("| run | dx0 (m) | t end (s) | window now (s) | MAE_a stored → now | MAE_p stored → now | K_r stored → now | extrema |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in out:
+        s, n = r["stored"], r["now"]
+        w = "–" if r["window"] is None else f"{r['window'][0]:.2f}–{r['window'][1]:.2f}"
+        print(f"| {r['run']} | {r['dx']:g} | {r['t_end']:.2f} | {w} | {_pct(s['mae_a'])} → {_pct(n['mae_a'])} | "
+              f"{_pct(s['mae_p'])} → {_pct(n['mae_p'])} | {_pct(s['reflection_coefficient'])} → "
+              f"{_pct(n['reflection_coefficient'])} | {s['n_extrema']} → {n['n_extrema']} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
