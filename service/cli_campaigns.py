@@ -156,6 +156,19 @@ def cmd_plan(args) -> int:
     return EXIT_OK
 
 
+def cmd_adopt(args) -> int:
+    from workflows.store import Store, default_store_root
+
+    store = Store(args.store or default_store_root())
+    for d in args.dirs:
+        try:
+            key, new = store.adopt(d)
+        except (ValueError, OSError) as e:
+            return _fail(f"cannot adopt {d}: {e}")
+        print(f"{d}: {'stored as' if new else 'already in the store as'} {key}")
+    return EXIT_OK
+
+
 def _common(p, out_help: str) -> None:
     p.add_argument("--scheduler", metavar="ADDR",
                    help="Dask scheduler (tcp://HOST:PORT or a scheduler JSON file); default $WAVETANK_SCHEDULER, "
@@ -184,3 +197,7 @@ def register(sub) -> None:
     p.add_argument("--store", metavar="DIR", help="run store (default $WAVETANK_DATA/store)")
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
     p.set_defaults(func=cmd_plan)
+    a = sub.add_parser("adopt", help="put runs made outside the store (run --out, validation.run_long) into it")
+    a.add_argument("dirs", nargs="+", metavar="DIR", help="run directories: case.yaml, gauges.nc, summary.json")
+    a.add_argument("--store", metavar="DIR", help="run store (default $WAVETANK_DATA/store)")
+    a.set_defaults(func=cmd_adopt)

@@ -209,3 +209,29 @@ def test_every_attempt_checkpoints_in_one_directory_removed_once_stored(tmp_path
     store.run(spec)
     assert seen == [(0.25, True, store.checkpoint_dir(key))] * 2
     assert store.has(key) and list(store.tmp_root.iterdir()) == []
+
+
+def test_a_run_made_outside_the_store_is_adopted_under_the_key_a_study_asks_for(tmp_path, monkeypatch):
+    # a wave case, so that the runner adds the reflection gauges to the case it writes (case.yaml)
+    from service.cli import main as cli_main
+
+    spec = resolve("paper-stokes", {"resolution.dx": 0.04, "duration": 0.02})
+    out = tmp_path / "outside"
+    summary = workflows.runner.run_case(spec, out)
+    assert {"kr_a", "kr_b"} <= {g["name"] for g in __import__("yaml").safe_load((out / "case.yaml").read_text())["gauges"]}
+    store = Store(tmp_path / "store")
+    key, new = store.adopt(out)
+    assert new and key == Store.key(spec) and store.has(key)
+    assert store.spec(key) == spec and store.summary(key)["steps"] == summary["steps"]
+    assert (store.run_dir(key) / "gauges.nc").read_bytes() == (out / "gauges.nc").read_bytes()
+    # asking the store for the same case now computes nothing
+    monkeypatch.setattr(workflows.runner, "run_case", lambda *a, **k: pytest.fail("recomputed an adopted run"))
+    assert store.run(resolve("paper-stokes", {"resolution.dx": 0.04, "duration": 0.02}))[1]["steps"] == summary["steps"]
+    assert store.adopt(out) == (key, False)
+    # the CLI: a second adoption says so; a directory that is not a finished run is exit 2
+    assert cli_main(["adopt", str(out), "--store", str(tmp_path / "store")]) == 0
+    (tmp_path / "half").mkdir()
+    (tmp_path / "half" / "case.yaml").write_text((out / "case.yaml").read_text())
+    assert cli_main(["adopt", str(tmp_path / "half"), "--store", str(tmp_path / "store")]) == 2
+    with pytest.raises(ValueError, match="missing gauges.nc, summary.json"):
+        store.adopt(tmp_path / "half")

@@ -260,6 +260,41 @@ class Store:
         return {name: (self.run_dir(key) / name).read_bytes() for name in RUN_FILES
                 if (self.run_dir(key) / name).is_file()}
 
+    def adopt(self, run_dir: str | Path) -> tuple[str, bool]:
+        """Store a run computed outside the store (`wavetank run --out DIR`, `validation.run_long`)
+        under its case's key: (key, False when that key was already here).
+
+        The directory must hold case.yaml (the resolved case), gauges.nc and summary.json; the case
+        is validated and re-serialised, so the key is the one the store gives the same case, and a
+        study asking for it later finds it instead of computing it again. A run that was stopped
+        (`cancelled`) or still has a checkpoint beside it is refused: it is not a finished run."""
+        import yaml
+
+        d = Path(run_dir)
+        missing = [n for n in ("case.yaml", "gauges.nc", "summary.json") if not (d / n).is_file()]
+        if missing:
+            raise ValueError(f"{d}: not a finished run (missing {', '.join(missing)})")
+        if (d / "checkpoint.npz").exists():
+            raise ValueError(f"{d}: a checkpoint is still there (the run has not finished)")
+        summary = json.loads((d / "summary.json").read_text(encoding="utf-8"))
+        if summary.get("status") not in ("completed", "diverged"):
+            raise ValueError(f"{d}: status {summary.get('status')!r} is not a finished run")
+        from workflows.runner import with_analysis_gauges
+        from workflows.specs import resolve_case
+
+        spec = CaseSpec.model_validate(yaml.safe_load((d / "case.yaml").read_text(encoding="utf-8")))
+        # case.yaml holds the case as run, with the reflection gauges the runner adds (kr_a, kr_b); the
+        # store keys the case as asked for, without them, when they are exactly the runner's
+        data = spec.model_dump(mode="json")
+        data["gauges"] = [g for g in data["gauges"] if g["name"] not in ("kr_a", "kr_b")]
+        asked = resolve_case(data)
+        if with_analysis_gauges(asked).model_dump() == spec.model_dump():
+            spec = asked
+        key = self.key(spec)
+        files = {name: (d / name).read_bytes() for name in ("case.yaml", "gauges.nc", "summary.json")}
+        files["spec.json"] = (canonical_json(spec) + "\n").encode()
+        return key, self.ingest(key, files)
+
     def ingest(self, key: str, files: dict[str, bytes]) -> bool:
         """Store a run computed elsewhere (its files by name); False when it was already here."""
         if self.has(key):
