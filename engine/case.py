@@ -89,7 +89,7 @@ class NumericsSpec(_Strict):
     sound_speed_factor: Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)] = 10.0
     dt: PosFloat | None = None
     # how open (buffer) particles get their pressure: see engine/boundary/open_zone.py
-    open_pressure: Literal["extrapolate", "orlanski", "orlanski_lagrangian", "theory", "theory_inflow"] = "extrapolate"
+    open_pressure: Literal["extrapolate", "orlanski", "orlanski_lagrangian", "theory", "theory_inflow"] = "theory_inflow"
     # how an open zone gets new particles: `refill` fills the free sites of its outer column (mass
     # conserving); `clone` is the paper's rule, one 4 dx0 further out per particle that enters the
     # tank, which empties the zone in an oscillating flow (engine/boundary/tank.py, docs/method.md)

@@ -88,6 +88,31 @@ def test_open_zones_stay_full_with_refill(coarse_run):
         assert 0.9 * nominal - 2 <= n <= 1.2 * nominal + 2, (x_b, n, nominal)
 
 
+def test_inflow_open_particles_carry_the_theory_pressure_and_the_outflow_extrapolates(coarse_run):
+    # the default open_pressure `theory_inflow` (docs/method.md, "Open-particle pressure at the inflow")
+    from engine.kernels.forces import OPEN
+    from engine.waves.stokes import pressure
+
+    spec, sim, res, m = coarse_run
+    assert spec.numerics.open_pressure == "theory_inflow"
+    P, b = sim.P, sim.boundary
+    s = slice(P.ng, P.n)
+    x, z, p, kind = P.x[s], P.z[s], P.p[s], P.kind[s]
+    th = np.array([pressure(xi, zi, sim.t, *b.wave, sim.rho0, sim.gravity) for xi, zi in zip(x, z)])
+    # below the surface (an open particle above the water, with no fluid around its node, keeps its P)
+    from engine.waves.stokes import eta
+
+    wet = z < np.array([eta(xi, sim.t, *b.wave) for xi in x]) - sim.scene.dx
+    inflow = (kind == OPEN) & (x < 0) & wet
+    outflow = (kind == OPEN) & (x > b.lay.length) & wet
+    assert inflow.sum() > 20 and outflow.sum() > 20
+    np.testing.assert_allclose(p[inflow], th[inflow], rtol=0, atol=1e-9)
+    # the outflow's pressure comes from the fluid: near the theory (the incident wave leaves there)
+    # but not equal to it
+    dev = np.abs(p[outflow] - th[outflow])
+    assert dev.max() > 1.0 and np.median(dev) < 0.1 * sim.rho0 * sim.gravity * spec.wave.height
+
+
 def test_free_sites_marks_sites_near_particles():
     from engine.boundary.open_zone import free_sites
 

@@ -100,10 +100,13 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
     mode 0: Orlanski's radiation condition as method.md states it, P += -C_w dt dP/dx|node
             (the wave travels in +x at both boundaries: inflow into the tank, outflow out of it);
     mode 1: first-order extrapolation from the node, P = P_node + grad P_node . (r - r_node)
-            (Tafuni et al. 2018), the default: it was stable where mode 0 drifted (docs/validation.md);
+            (Tafuni et al. 2018): it was stable where mode 0 drifted (docs/validation.md);
     mode 2: Orlanski for a particle that moves with (u, w): dP/dt = -(C_w - u) dP/dx + w dP/dz;
     mode 3: the theory's pressure (engine.waves.stokes.pressure) at the particle;
-    mode 4: the theory's at the inflow (x < x_mid), mode 1 at the outflow.
+    mode 4: the theory's at the inflow (x < x_mid), mode 1 at the outflow: the default (`theory_inflow`);
+            extrapolated at the inflow, a pressure hole grew at the floor corner (one-sided node fits
+            there) until the floor ghosts, which mirror into the open zone, no longer held the fluid
+            (docs/method.md, "Open-particle pressure at the inflow").
     """
     inv_c2 = 1.0 / (c0 * c0)
     for q in prange(idx.shape[0]):
