@@ -59,7 +59,7 @@ def main(argv=None) -> int:
     ap.add_argument("--boundary", nargs="+", default=[None])
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", default="runs/validation")
-    ap.add_argument("--coarse", action="store_true", help="CI size: dx0 = 0.04 m, 8 s")
+    ap.add_argument("--coarse", action="store_true", help="CI size: dx0 = 0.04 m, 9.5 s")
     args = ap.parse_args(argv)
     if args.coarse:
         args.dx, args.duration = [0.04], 9.5
