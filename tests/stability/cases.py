@@ -6,8 +6,10 @@ Each `t_fail` is the simulated time at which the run was stopped when the case w
 thread); tests only check it loosely (the code must be caught before `duration`).
 The wave rows' times were measured with the paper's particle creation (`open_creation: clone`, the
 default until session 3); the default now refills the open zones' outer columns, and only the drift
-case pins the old rule (CLONE_CREATION). The CI (non-slow) rows pass with the refill; the slow rows
-are to be re-measured with it (docs/reliability.md).
+case pins the old rule (CLONE_CREATION), and the extrapolated inflow pressure of the same time
+(EXTRAPOLATED_PRESSURE; the default takes the theory's since session 4). The CI (non-slow) rows pass
+with the current defaults; of the slow rows, paper_stokes_60s_dx0.02 was re-measured with them
+(completed, session 4); the others are to be (docs/reliability.md).
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ NO_LEVEL_CONTROL = {"numerics.level_control_periods": None}
 # the paper's particle creation (a clone 4 dx0 out per particle entering the tank; the default refills
 # the zone's outer column since session 3): the drift case measures the drain it causes
 CLONE_CREATION = {"numerics.open_creation": "clone"}
+# the open particles' pressure extrapolated from the nodes at the inflow too (the default takes the
+# theory's there since session 4): the drift case was measured with it
+EXTRAPOLATED_PRESSURE = {"numerics.open_pressure": "extrapolate"}
 
 
 @dataclass(frozen=True)
@@ -68,7 +73,7 @@ MUST_FAIL = [
                       "H = 0.24 m in a one-wavelength tank: fluid crosses the floor"),
     StabilityCase("open_relaxation_tenth_wavelength", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 40.0, "tank.relaxation_length": TENTH, **SHORT_TANK,
-                   **LITERAL_BLEND, **NO_LEVEL_CONTROL, **CLONE_CREATION},
+                   **LITERAL_BLEND, **NO_LEVEL_CONTROL, **CLONE_CREATION, **EXTRAPOLATED_PRESSURE},
                   code="water_level_drift", t_fail=30.48, slow=True,
                   why="open_relaxation with zones L/10 long and the literal per-step blend: the tank drains, "
                       "the period-mean level falls by 0.5 H (5 cm) at 30.5 s"),
