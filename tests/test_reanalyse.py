@@ -47,3 +47,14 @@ def test_the_window_counts_the_travel_from_the_open_boundary():
 def test_a_directory_without_the_files_is_exit_2(tmp_path, capsys):
     assert main([str(tmp_path)]) == 2
     assert "lacks case.yaml or gauges.nc" in capsys.readouterr().err
+
+
+def test_update_writes_the_new_metrics_and_keeps_the_old(tmp_path):
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 12.0})
+    ref = reference_series(spec, np.arange(601) * 0.02)
+    _write_run(tmp_path / "run", spec, ref + 0.001, {"mae_a": 0.5, "status": "completed"})
+    assert main([str(tmp_path / "run"), "--update"]) == 0
+    s = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert s["mae_a"] == pytest.approx(0.02, rel=1e-3) and s["reanalysed"]["previous"]["mae_a"] == 0.5
+    assert s["status"] == "completed"
+    assert "mass_change_rel" not in s or s["mass_change_rel"] is None  # no mass in this gauges.nc, none stored

@@ -44,6 +44,22 @@ def reanalyse(run_dir: Path) -> dict:
             "stored": {k: stored.get(k) for k in KEYS}, "now": {k: now.get(k) for k in KEYS}}
 
 
+def update_summary(run_dir: Path, result: dict) -> None:
+    """Write result["now"] into run_dir/summary.json (atomically), keeping the stored figures."""
+    import os
+    import tempfile
+
+    path = run_dir / "summary.json"
+    summary = json.loads(path.read_text())
+    summary["reanalysed"] = {"previous": {k: summary.get(k) for k in KEYS}, "window": result["window"]}
+    # gauges.nc holds no mass series: the mass change stays as the run computed it
+    summary.update({k: v for k, v in result["now"].items() if not (k == "mass_change_rel" and v is None)})
+    fd, tmp = tempfile.mkstemp(dir=run_dir, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(summary, f, indent=1)
+    os.replace(tmp, path)
+
+
 def _pct(v) -> str:
     return "–" if v is None else f"{100 * v:.2f} %"
 
@@ -52,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run directories (case.yaml + gauges.nc)")
     ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    ap.add_argument("--update", action="store_true",
+                    help="also write the new metrics into each summary.json (the old ones kept under "
+                         "'reanalysed.previous'), before the run goes into a store")
     args = ap.parse_args(argv)
     out = []
     for d in args.runs:
@@ -59,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {d} lacks case.yaml or gauges.nc", file=sys.stderr)
             return 2
         out.append({"run": str(d), **reanalyse(d)})
+        if args.update and (d / "summary.json").exists():
+            update_summary(d, out[-1])
     if args.json:
         print(json.dumps(out, indent=1))
         return 0
