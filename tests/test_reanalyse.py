@@ -57,4 +57,5 @@ def test_update_writes_the_new_metrics_and_keeps_the_old(tmp_path):
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["mae_a"] == pytest.approx(0.02, rel=1e-3) and s["reanalysed"]["previous"]["mae_a"] == 0.5
     assert s["status"] == "completed"
+    assert s["gauges"]["centre"]["mae_a"] == pytest.approx(0.02, rel=1e-3)  # per gauge too (the GCI reads them)
     assert "mass_change_rel" not in s or s["mass_change_rel"] is None  # no mass in this gauges.nc, none stored

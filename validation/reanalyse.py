@@ -41,7 +41,8 @@ def reanalyse(run_dir: Path) -> dict:
     win = analysis_window(spec, spec.gauges[0].x) if spec.gauges else None
     return {"case": spec.name, "dx": spec.resolution.dx, "t_end": float(times[-1]) if times.size else None,
             "window": [win[0], min(win[1], float(times[-1]))] if win and times.size else None,
-            "stored": {k: stored.get(k) for k in KEYS}, "now": {k: now.get(k) for k in KEYS}}
+            "stored": {k: stored.get(k) for k in KEYS}, "now": {k: now.get(k) for k in KEYS},
+            "gauges": now.get("gauges")}
 
 
 def update_summary(run_dir: Path, result: dict) -> None:
@@ -52,6 +53,8 @@ def update_summary(run_dir: Path, result: dict) -> None:
     path = run_dir / "summary.json"
     summary = json.loads(path.read_text())
     summary["reanalysed"] = {"previous": {k: summary.get(k) for k in KEYS}, "window": result["window"]}
+    if result.get("gauges") is not None:
+        summary["gauges"] = json.loads(json.dumps(result["gauges"], default=float))
     # gauges.nc holds no mass series: the mass change stays as the run computed it
     summary.update({k: v for k, v in result["now"].items() if not (k == "mass_change_rel" and v is None)})
     fd, tmp = tempfile.mkstemp(dir=run_dir, suffix=".tmp")
