@@ -2,10 +2,12 @@
 
     python -m validation.reanalyse runs/s4/p04_theory var/store/runs/222a065d788d1304 ...
 
-Each directory needs case.yaml (the resolved case) and gauges.nc (time, eta, mass); its summary.json,
+Each directory needs case.yaml (the resolved case) and gauges.nc (time, eta); its summary.json,
 when present, gives the figures the run was stored with, printed beside the new ones. Nothing is
-written: the stored results stay as they were computed. Used when an analysis rule changes (the
-analysis window of session 4, validation/analysis.py) to put old runs on the new footing.
+written unless `--update` is given: then each summary.json gets the new metrics (the old ones under
+`reanalysed.previous`). gauges.nc holds no mass series, so the mass change is not recomputed: it
+stays as the run computed it. Used when an analysis rule changes (the analysis window of session 4,
+validation/analysis.py) to put old runs on the new footing.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ import yaml
 from engine.case import CaseSpec
 from validation.analysis import analyse, analysis_window
 
-KEYS = ("mae_a", "mae_p", "n_extrema", "reflection_coefficient", "wave_height_m", "water_level_drift_m",
-        "mass_change_rel")
+# recomputed from gauges.nc; the stored summaries also show the mass change, which is not
+NOW_KEYS = ("mae_a", "mae_p", "n_extrema", "reflection_coefficient", "wave_height_m", "water_level_drift_m")
+KEYS = NOW_KEYS + ("mass_change_rel",)
 
 
 def reanalyse(run_dir: Path) -> dict:
@@ -33,15 +36,14 @@ def reanalyse(run_dir: Path) -> dict:
     with xr.open_dataset(run_dir / "gauges.nc", decode_times=False) as ds:
         times = np.asarray(ds["time"].values, dtype=np.float64)
         eta = np.asarray(ds["eta"].values, dtype=np.float64).reshape(times.size, -1)
-        mass = np.asarray(ds["mass"].values, dtype=np.float64) if "mass" in ds else np.zeros(0)
-    now = analyse(spec, times, eta, mass)
+    now = analyse(spec, times, eta, np.zeros(0))
     stored = {}
     if (run_dir / "summary.json").exists():
         stored = json.loads((run_dir / "summary.json").read_text())
     win = analysis_window(spec, spec.gauges[0].x) if spec.gauges else None
     return {"case": spec.name, "dx": spec.resolution.dx, "t_end": float(times[-1]) if times.size else None,
             "window": [win[0], min(win[1], float(times[-1]))] if win and times.size else None,
-            "stored": {k: stored.get(k) for k in KEYS}, "now": {k: now.get(k) for k in KEYS},
+            "stored": {k: stored.get(k) for k in KEYS}, "now": {k: now.get(k) for k in NOW_KEYS},
             "gauges": now.get("gauges")}
 
 
@@ -55,8 +57,7 @@ def update_summary(run_dir: Path, result: dict) -> None:
     summary["reanalysed"] = {"previous": {k: summary.get(k) for k in KEYS}, "window": result["window"]}
     if result.get("gauges") is not None:
         summary["gauges"] = json.loads(json.dumps(result["gauges"], default=float))
-    # gauges.nc holds no mass series: the mass change stays as the run computed it
-    summary.update({k: v for k, v in result["now"].items() if not (k == "mass_change_rel" and v is None)})
+    summary.update(result["now"])
     fd, tmp = tempfile.mkstemp(dir=run_dir, suffix=".tmp")
     with os.fdopen(fd, "w") as f:
         json.dump(summary, f, indent=1)

@@ -32,16 +32,28 @@ def versions() -> dict:
             "xarray": xarray.__version__, "python": platform.python_version()}
 
 
+ANALYSIS_GAUGES = ("kr_a", "kr_b")
+
+
 def with_analysis_gauges(spec: CaseSpec) -> CaseSpec:
     """Add the reflection gauge pair (kr_a, kr_b) a wave case needs when it has none."""
     names = {g.name for g in spec.gauges}
     pairs = reflection_gauges(spec)
-    if not pairs or {"kr_a", "kr_b"} <= names:
+    if not pairs or set(ANALYSIS_GAUGES) <= names:
         return spec
     xa, xb = pairs[0]
     data = spec.model_dump(mode="json")
     data["gauges"] = data["gauges"] + [{"name": "kr_a", "x": round(xa, 6)}, {"name": "kr_b", "x": round(xb, 6)}]
     return resolve_case(data)
+
+
+def case_as_asked(spec: CaseSpec) -> CaseSpec:
+    """The inverse of with_analysis_gauges: the case without the reflection gauges when they are
+    exactly the ones it adds (a case as run, from its case.yaml, back to the case as asked for)."""
+    data = spec.model_dump(mode="json")
+    data["gauges"] = [g for g in data["gauges"] if g["name"] not in ANALYSIS_GAUGES]
+    asked = resolve_case(data)
+    return asked if with_analysis_gauges(asked).model_dump() == spec.model_dump() else spec
 
 
 def _clean(v):

@@ -276,22 +276,16 @@ class Store:
             raise ValueError(f"{d}: not a finished run (missing {', '.join(missing)})")
         if (d / "checkpoint.npz").exists():
             raise ValueError(f"{d}: a checkpoint is still there (the run has not finished)")
-        summary = json.loads((d / "summary.json").read_text(encoding="utf-8"))
+        files = {name: (d / name).read_bytes() for name in ("case.yaml", "gauges.nc", "summary.json")}
+        summary = json.loads(files["summary.json"])
         if summary.get("status") not in ("completed", "diverged"):
             raise ValueError(f"{d}: status {summary.get('status')!r} is not a finished run")
-        from workflows.runner import with_analysis_gauges
-        from workflows.specs import resolve_case
+        from workflows.runner import case_as_asked
 
-        spec = CaseSpec.model_validate(yaml.safe_load((d / "case.yaml").read_text(encoding="utf-8")))
-        # case.yaml holds the case as run, with the reflection gauges the runner adds (kr_a, kr_b); the
-        # store keys the case as asked for, without them, when they are exactly the runner's
-        data = spec.model_dump(mode="json")
-        data["gauges"] = [g for g in data["gauges"] if g["name"] not in ("kr_a", "kr_b")]
-        asked = resolve_case(data)
-        if with_analysis_gauges(asked).model_dump() == spec.model_dump():
-            spec = asked
+        # case.yaml holds the case as run, with the reflection gauges the runner adds; the store keys
+        # the case as asked for
+        spec = case_as_asked(CaseSpec.model_validate(yaml.safe_load(files["case.yaml"])))
         key = self.key(spec)
-        files = {name: (d / name).read_bytes() for name in ("case.yaml", "gauges.nc", "summary.json")}
         files["spec.json"] = (canonical_json(spec) + "\n").encode()
         return key, self.ingest(key, files)
 
