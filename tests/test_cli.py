@@ -76,6 +76,11 @@ def test_gauges_nc_follows_the_contract(short_run):
         assert case["name"] == "still-water" and case["duration"] == 0.2
         assert [g["name"] for g in case["gauges"]] == ["g1", "g2"]
         assert abs(float(ds["eta"].max())) < 0.01
+        # still water in a closed box: the fluid mass is a series over time and holds to round-off
+        assert ds["fluid_mass"].dims == ("time",) and ds["fluid_mass"].attrs["units"] == "kg m-1"
+        m = ds["fluid_mass"].values
+        assert m[0] > 100 and abs(m[-1] / m[0] - 1) < 1e-9
+        assert ds["particles"].dims == ("time",) and int(ds["particles"][0]) > 1000
 
 
 def test_case_yaml_is_the_resolved_case(short_run):

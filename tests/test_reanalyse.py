@@ -59,3 +59,21 @@ def test_update_writes_the_new_metrics_and_keeps_the_old(tmp_path):
     assert s["status"] == "completed"
     assert s["gauges"]["centre"]["mae_a"] == pytest.approx(0.02, rel=1e-3)  # per gauge too (the GCI reads them)
     assert "mass_change_rel" not in s or s["mass_change_rel"] is None  # no mass in this gauges.nc, none stored
+
+
+def test_the_mass_change_is_recomputed_when_the_file_holds_the_mass_series(tmp_path):
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 12.0})
+    t = np.arange(601) * 0.02
+    ref = reference_series(spec, t)
+    d = tmp_path / "run"
+    _write_run(d, spec, ref, {"mae_a": 0.5, "mass_change_rel": 0.9})
+    mass = 1500.0 * (1.0 + 0.01 * t / t[-1])  # +1 % at the end, linear: the tail mean is below +1 %
+    with xr.open_dataset(d / "gauges.nc") as ds:
+        ds = ds.load()
+    ds["fluid_mass"] = ("time", mass)
+    ds.to_netcdf(d / "gauges.nc")
+    r = reanalyse(d)
+    tail = t >= t[-1] - 2 * spec.wave.period
+    assert r["now"]["mass_change_rel"] == pytest.approx(mass[tail].mean() / mass[0] - 1.0, rel=1e-9)
+    assert r["now"]["mass_change_rel"] == pytest.approx(0.01 * (12.0 - 1.2) / 12.0, rel=1e-6)  # tail centre 10.8 s
+    assert r["stored"]["mass_change_rel"] == 0.9

@@ -5,8 +5,8 @@
 Each directory needs case.yaml (the resolved case) and gauges.nc (time, eta); its summary.json,
 when present, gives the figures the run was stored with, printed beside the new ones. Nothing is
 written unless `--update` is given: then each summary.json gets the new metrics (the old ones under
-`reanalysed.previous`). gauges.nc holds no mass series, so the mass change is not recomputed: it
-stays as the run computed it. Used when an analysis rule changes (the analysis window of session 4,
+`reanalysed.previous`). The mass change is recomputed when gauges.nc holds the `fluid_mass` series
+(runs since session 5); for older files it stays as the run computed it. Used when an analysis rule changes (the analysis window of session 4,
 validation/analysis.py) to put old runs on the new footing.
 """
 
@@ -23,7 +23,7 @@ import yaml
 from engine.case import CaseSpec
 from validation.analysis import analyse, analysis_window
 
-# recomputed from gauges.nc; the stored summaries also show the mass change, which is not
+# recomputed from gauges.nc; the mass change too when the file holds the fluid_mass series
 NOW_KEYS = ("mae_a", "mae_p", "n_extrema", "reflection_coefficient", "wave_height_m", "water_level_drift_m")
 KEYS = NOW_KEYS + ("mass_change_rel",)
 
@@ -36,14 +36,16 @@ def reanalyse(run_dir: Path) -> dict:
     with xr.open_dataset(run_dir / "gauges.nc", decode_times=False) as ds:
         times = np.asarray(ds["time"].values, dtype=np.float64)
         eta = np.asarray(ds["eta"].values, dtype=np.float64).reshape(times.size, -1)
-    now = analyse(spec, times, eta, np.zeros(0))
+        mass = np.asarray(ds["fluid_mass"].values, dtype=np.float64) if "fluid_mass" in ds else np.zeros(0)
+    now = analyse(spec, times, eta, mass)
+    keys = KEYS if mass.size else NOW_KEYS
     stored = {}
     if (run_dir / "summary.json").exists():
         stored = json.loads((run_dir / "summary.json").read_text())
     win = analysis_window(spec, spec.gauges[0].x) if spec.gauges else None
     return {"case": spec.name, "dx": spec.resolution.dx, "t_end": float(times[-1]) if times.size else None,
             "window": [win[0], min(win[1], float(times[-1]))] if win and times.size else None,
-            "stored": {k: stored.get(k) for k in KEYS}, "now": {k: now.get(k) for k in NOW_KEYS},
+            "stored": {k: stored.get(k) for k in KEYS}, "now": {k: now.get(k) for k in keys},
             "gauges": now.get("gauges")}
 
 

@@ -13,9 +13,20 @@ import xarray as xr
 from engine.case import CaseSpec
 
 
-def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso: str, versions: dict) -> xr.Dataset:
+def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso: str, versions: dict,
+                   mass=None, particles=None) -> xr.Dataset:
+    """The gauges (eta, eta_ref), the probes (pressure) and, when given, the tank's fluid mass and the
+    particle count at each sample time (`fluid_mass`, `particles`), so the mass change can be
+    recomputed and plotted from the file alone."""
     g_names = [g.name for g in spec.gauges]
     p_names = [p.name for p in spec.probes]
+    series = {}
+    if mass is not None:
+        series["fluid_mass"] = ("time", np.asarray(mass, dtype=np.float64).reshape(len(times)), {
+            "units": "kg m-1", "long_name": "fluid mass in the tank (0 <= x <= length) per unit width"})
+    if particles is not None:
+        series["particles"] = ("time", np.asarray(particles, dtype=np.int64).reshape(len(times)), {
+            "units": "1", "long_name": "particles in the simulation (wall ghosts and open particles included, as summary.json counts them)"})
     ds = xr.Dataset(
         data_vars={
             "eta": (("time", "gauge"), np.asarray(eta, dtype=np.float64).reshape(len(times), len(g_names)), {
@@ -26,6 +37,7 @@ def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso:
             "pressure": (("time", "probe"), np.asarray(pressure, dtype=np.float64).reshape(len(times), len(p_names)), {
                 "units": "Pa", "long_name": "water pressure at probe (gauge pressure, hydrostatic included)",
                 "standard_name": "sea_water_pressure_due_to_sea_water", "coordinates": "probe_x probe_z"}),
+            **series,
         },
         coords={
             "time": ("time", np.asarray(times, dtype=np.float64), {

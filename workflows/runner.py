@@ -131,7 +131,8 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         "versions": versions(),
     }
     summary = _clean(summary)
-    ds = gauges_dataset(spec, res.times, res.eta, eta_ref, res.pressure, started.isoformat(), summary["versions"])
+    ds = gauges_dataset(spec, res.times, res.eta, eta_ref, res.pressure, started.isoformat(), summary["versions"],
+                        mass=res.mass, particles=res.n_particles)
     write_netcdf_atomic(ds, out / "gauges.nc")
     write_atomic_bytes(out / "case.yaml", to_yaml(spec).encode())
     write_atomic_bytes(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
