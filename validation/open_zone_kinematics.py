@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from engine.boundary.open_zone import free_sites, outer_column_sites
+from engine.boundary.tank import REFILL_BLOCK
 from engine.kernels.forces import FLUID, OPEN
 from engine.waves.stokes import eta, velocity_arrays, wavenumber
 
@@ -31,7 +32,7 @@ G = 9.81
 
 
 def run(dx: float, rule: str, periods: float = 12.0, width_cols: int = 4, height: float = 0.1,
-        period: float = 1.2, depth: float = 0.5) -> dict:
+        period: float = 1.2, depth: float = 0.5, block: float = REFILL_BLOCK) -> dict:
     k = wavenumber(period, depth)
     wave = (height, period, depth, k, 2, 2 * period)
     W = width_cols * dx
@@ -66,7 +67,7 @@ def run(dx: float, rule: str, periods: float = 12.0, width_cols: int = 4, height
             m = int(np.searchsorted(z_sites, level - 0.5 * dx, side="right"))
             if m:
                 kind = np.where(is_open, OPEN, FLUID).astype(np.int8)
-                free_sites(0, x.size, x, z, kind, x_c, z_sites[:m], 0.9 * dx, free[:m])
+                free_sites(0, x.size, x, z, kind, x_c, z_sites[:m], block * dx, free[:m])
                 add = z_sites[:m][free[:m]]
                 if add.size:
                     x = np.concatenate([x, np.full(add.size, x_c)])
@@ -90,8 +91,10 @@ def main(argv=None) -> int:
     ap.add_argument("--rule", choices=("clone", "refill"), default="refill")
     ap.add_argument("--periods", type=float, default=12.0)
     ap.add_argument("--width-cols", type=int, default=4)
+    ap.add_argument("--block", type=float, default=REFILL_BLOCK,
+                    help="refill: a site is free when no particle lies within this many dx0 (the engine's REFILL_BLOCK)")
     a = ap.parse_args(argv)
-    r = run(a.dx, a.rule, a.periods, a.width_cols)
+    r = run(a.dx, a.rule, a.periods, a.width_cols, block=a.block)
     for t, n, net in r["history"]:
         print(f"t {t:6.2f} s  zone {n:5d} (initial {r['zone_initial']})  net into the tank {net:+6d}")
     print(f"{a.rule}, dx0 = {a.dx} m: zone {100 * r['zone_fill']:.0f} % full; {r['transport_per_period']:.1f} "

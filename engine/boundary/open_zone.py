@@ -142,6 +142,9 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
                 p[i] = max(p_node[q] + gx * (x[i] - node_x[q]) + gz * (z[i] - node_z[q]), 0.0)
         else:
             w[i] = 0.0  # no fluid around the node: the particle is above the water
+            if pressure_mode == 3 or (pressure_mode == 4 and x[i] < x_mid):
+                # the theory's pressure does not need the node (0 above the theoretical surface)
+                p[i] = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, rho0, gravity)
         rho[i] = rho0 + p[i] * inv_c2
 
 
