@@ -6,15 +6,17 @@ Each directory needs case.yaml (the resolved case) and gauges.nc (time, eta); it
 when present, gives the figures the run was stored with, printed beside the new ones. Nothing is
 written unless `--update` is given: then each summary.json gets the new metrics (the old ones under
 `reanalysed.previous`). The mass change is recomputed when gauges.nc holds the `fluid_mass` series
-(runs since session 5); for older files it stays as the run computed it. Used when an analysis rule changes (the analysis window of session 4,
-validation/analysis.py) to put old runs on the new footing.
+(runs since session 5); for older files it stays as the run computed it. Used when an analysis rule
+changes (the analysis window of session 4, validation/analysis.py) to put old runs on the new footing.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -51,9 +53,6 @@ def reanalyse(run_dir: Path) -> dict:
 
 def update_summary(run_dir: Path, result: dict) -> None:
     """Write result["now"] into run_dir/summary.json (atomically), keeping the stored figures."""
-    import os
-    import tempfile
-
     path = run_dir / "summary.json"
     summary = json.loads(path.read_text())
     summary["reanalysed"] = {"previous": {k: summary.get(k) for k in KEYS}, "window": result["window"]}
@@ -61,9 +60,13 @@ def update_summary(run_dir: Path, result: dict) -> None:
         summary["gauges"] = json.loads(json.dumps(result["gauges"], default=float))
     summary.update(result["now"])
     fd, tmp = tempfile.mkstemp(dir=run_dir, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(summary, f, indent=1)
-    os.replace(tmp, path)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(summary, f, indent=1)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def _pct(v) -> str:

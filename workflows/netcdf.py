@@ -26,7 +26,8 @@ def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso:
             "units": "kg m-1", "long_name": "fluid mass in the tank (0 <= x <= length) per unit width"})
     if particles is not None:
         series["particles"] = ("time", np.asarray(particles, dtype=np.int64).reshape(len(times)), {
-            "units": "1", "long_name": "particles in the simulation (wall ghosts and open particles included, as summary.json counts them)"})
+            "units": "1",
+            "long_name": "particles in the simulation (wall ghosts and open particles included, as summary.json counts them)"})
     ds = xr.Dataset(
         data_vars={
             "eta": (("time", "gauge"), np.asarray(eta, dtype=np.float64).reshape(len(times), len(g_names)), {

@@ -276,10 +276,11 @@ class Store:
             raise ValueError(f"{d}: not a finished run (missing {', '.join(missing)})")
         if (d / "checkpoint.npz").exists():
             raise ValueError(f"{d}: a checkpoint is still there (the run has not finished)")
-        files = {name: (d / name).read_bytes() for name in ("case.yaml", "gauges.nc", "summary.json")}
+        files = {"summary.json": (d / "summary.json").read_bytes()}
         summary = json.loads(files["summary.json"])
         if summary.get("status") not in ("completed", "diverged"):
             raise ValueError(f"{d}: status {summary.get('status')!r} is not a finished run")
+        files.update({name: (d / name).read_bytes() for name in ("case.yaml", "gauges.nc")})
         from workflows.runner import case_as_asked
 
         # case.yaml holds the case as run, with the reflection gauges the runner adds; the store keys

@@ -90,6 +90,26 @@ def node_fields(idx, node_x, node_z, nbr, nnb, x, z, rho, m, w, p, h, kernel,
         order_used[q] = o
 
 
+@njit(cache=True, inline="always")
+def _node_pressure(mode, p_old, dt, c_w, ui, wi, p_n, gx, gz, order_used, rx, rz, rho0, gravity):
+    """An open particle's pressure from its node (modes 0, 1, 2 of set_open_particles); (rx, rz) is
+    the particle's offset from the node."""
+    if mode == 0:
+        return p_old - dt * c_w * gx
+    if mode == 2:
+        return p_old + dt * (-(c_w - ui) * gx + wi * gz)
+    # Extrapolation trusts only a full quadratic reconstruction's gradient, bounded by what a wave
+    # can have (|dP/dx| <= rho0 g, -2 rho0 g <= dP/dz <= 0); near the free surface (fallback orders)
+    # the gradient is hydrostatic. A free surface holds no tension: P >= 0 (a negative open-particle
+    # pressure drew fluid into the open zone).
+    if order_used < 2:
+        gx = 0.0
+        gz = -rho0 * gravity
+    gx = min(max(gx, -rho0 * gravity), rho0 * gravity)
+    gz = min(max(gz, -2.0 * rho0 * gravity), 0.0)
+    return max(p_n + gx * rx + gz * rz, 0.0)
+
+
 @njit(parallel=True, cache=True)
 def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_node, order_used, node_x, node_z,
                        t, dt, c_w, rho0, c0, gravity, pressure_mode,
@@ -113,6 +133,10 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
         i = idx[q]
         ut = u_velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
         u[i] = ut + (u_in if x[i] < x_mid else u_out)
+        # the theory's pressure needs no node (it is 0 above the theoretical surface)
+        theory_p = pressure_mode == 3 or (pressure_mode == 4 and x[i] < x_mid)
+        if theory_p:
+            p[i] = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, rho0, gravity)
         if order_used[q] >= 0:
             w[i] = w_node[q]
             # The floor does not act on open particles (they feel no forces), and the node's one-sided
@@ -121,30 +145,12 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
             # Below the bottom row of the lattice an open particle may only rise.
             if z[i] < z_bottom_row and w[i] < 0.0:
                 w[i] = 0.0
-            if pressure_mode == 3 or (pressure_mode == 4 and x[i] < x_mid):
-                p[i] = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, rho0, gravity)
-            elif pressure_mode == 0:
-                p[i] = p[i] - dt * c_w * dpdx_node[q]
-            elif pressure_mode == 2:
-                p[i] = p[i] + dt * (-(c_w - u[i]) * dpdx_node[q] + w[i] * dpdz_node[q])
-            else:
-                # Extrapolation trusts only a full quadratic reconstruction's gradient, bounded by
-                # what a wave can have (|dP/dx| <= rho0 g, -2 rho0 g <= dP/dz <= 0); near the free
-                # surface (fallback orders) the gradient is hydrostatic. A free surface holds no
-                # tension: P >= 0 (a negative open-particle pressure drew fluid into the open zone).
-                gx = dpdx_node[q]
-                gz = dpdz_node[q]
-                if order_used[q] < 2:
-                    gx = 0.0
-                    gz = -rho0 * gravity
-                gx = min(max(gx, -rho0 * gravity), rho0 * gravity)
-                gz = min(max(gz, -2.0 * rho0 * gravity), 0.0)
-                p[i] = max(p_node[q] + gx * (x[i] - node_x[q]) + gz * (z[i] - node_z[q]), 0.0)
+            if not theory_p:
+                p[i] = _node_pressure(pressure_mode, p[i], dt, c_w, u[i], w[i], p_node[q], dpdx_node[q],
+                                      dpdz_node[q], order_used[q], x[i] - node_x[q], z[i] - node_z[q],
+                                      rho0, gravity)
         else:
             w[i] = 0.0  # no fluid around the node: the particle is above the water
-            if pressure_mode == 3 or (pressure_mode == 4 and x[i] < x_mid):
-                # the theory's pressure does not need the node (0 above the theoretical surface)
-                p[i] = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, rho0, gravity)
         rho[i] = rho0 + p[i] * inv_c2
 
 

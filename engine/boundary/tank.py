@@ -25,7 +25,7 @@ from engine.waves.stokes import eta as eta_theory
 from engine.waves.stokes import theory_order, wavenumber
 
 BETA = 3.5
-REFILL_BLOCK = 0.9
+REFILL_BLOCK = 0.9  # the refill: a site is free when no particle lies within this many dx0
 PRESSURE_MODES = {"orlanski": 0, "extrapolate": 1, "orlanski_lagrangian": 2, "theory": 3,
                   "theory_inflow": 4}
 
@@ -51,7 +51,6 @@ class WaveBoundary:
         self.outflow = lay.outflow_open
         self.z_sites = outer_column_sites(self.d, w.height, self.dx)
         self._free = np.zeros(self.z_sites.size, dtype=np.bool_)
-        self.refill_block = REFILL_BLOCK  # a site is free when no particle lies within this many dx0
         # x of each open zone's outer column (the refill's sites)
         self.outer_x = ([-self.width + 0.5 * self.dx] if self.inflow else []) + \
                        ([lay.length + self.width - 0.5 * self.dx] if self.outflow else [])
@@ -142,7 +141,7 @@ class WaveBoundary:
             if m == 0:
                 continue
             free = self._free[:m]
-            free_sites(P.ng, P.n, P.x, P.z, P.kind, x_c, self.z_sites[:m], self.refill_block * self.dx, free)
+            free_sites(P.ng, P.n, P.x, P.z, P.kind, x_c, self.z_sites[:m], REFILL_BLOCK * self.dx, free)
             zs = self.z_sites[:m][free]
             if zs.size == 0:
                 continue
