@@ -94,6 +94,9 @@ class NumericsSpec(_Strict):
     # conserving); `clone` is the paper's rule, one 4 dx0 further out per particle that enters the
     # tank, which empties the zone in an oscillating flow (engine/boundary/tank.py, docs/method.md)
     open_creation: Literal["refill", "clone"] = "refill"
+    # the refill's block radius set each wave period so that the inflow passes into the tank what the
+    # outflow takes out (engine/boundary/flux_balance.py); false: the fixed REFILL_BLOCK = 0.9 dx0
+    refill_balance: bool = False
     # relaxation zones blend u with weight a_r(chi) (method.md section 4) applied as a_r^(N dt / T):
     # as strong per unit time as one blend every T/N, whatever dt is. null blends literally once per
     # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid

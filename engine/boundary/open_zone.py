@@ -19,13 +19,15 @@ from engine.waves.stokes import u_velocity
 
 
 @njit(cache=True)
-def species_by_position(first, n, x, kind, length, width, inflow, outflow, entered):
+def species_by_position(first, n, x, kind, length, width, inflow, outflow, entered, flows):
     """Species changes of method.md section 4 over particles [first, n), in one pass:
     fluid beyond an open boundary (x < 0 with an inflow zone, x > length with an outflow
     zone) becomes open; open inside [0, length] becomes fluid and its index goes to
     entered (in increasing order); open beyond an open zone's outer edge (x < -width,
     x > length + width), or past x = length when there is no outflow zone, is deleted
-    (kind DEAD). Returns (number entered, number deleted); entered needs n - first room."""
+    (kind DEAD). Returns (number entered, number deleted); entered needs n - first room.
+    flows (int64[4]) counts on: fluid -> open at the inflow, open -> fluid on the inflow's half of
+    the tank, fluid -> open at the outflow, open -> fluid on the outflow's half."""
     n_in = 0
     n_dead = 0
     for i in range(first, n):
@@ -33,11 +35,13 @@ def species_by_position(first, n, x, kind, length, width, inflow, outflow, enter
         xi = x[i]
         if k == FLUID and ((inflow and xi < 0.0) or (outflow and xi > length)):
             k = OPEN
+            flows[0 if xi < 0.0 else 2] += 1
         if k == OPEN:
             if xi >= 0.0 and xi <= length:
                 k = FLUID
                 entered[n_in] = i
                 n_in += 1
+                flows[1 if xi < 0.5 * length else 3] += 1
             elif xi < -width or xi > length + width or (inflow and not outflow and xi > length):
                 k = DEAD
                 n_dead += 1

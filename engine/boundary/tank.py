@@ -17,6 +17,7 @@ import numpy as np
 
 from engine.boundary.open_zone import (free_sites, indices_of_kind, node_fields, open_top_row,
                                        outer_column_sites, set_open_particles, species_by_position)
+from engine.boundary.flux_balance import FluxBalance
 from engine.boundary.level_control import LevelControl
 from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN
@@ -64,6 +65,13 @@ class WaveBoundary:
         self.layers_removed = 0
         self.node_fallbacks = 0
         self._scratch = np.empty(0, dtype=np.int64)
+        self._flows = np.zeros(4, dtype=np.int64)  # FluxBalance.flows when there is no balance
+        # the refill's block radius (dx0), set each period by the flux balance when it is on
+        self.balance = None
+        if self.refill and spec.numerics.refill_balance and (self.inflow or self.outflow):
+            c = 2 * math.pi / self.k / w.period  # phase speed
+            stokes = sim.gravity * w.height ** 2 / (8 * c) * w.period / self.dx ** 2
+            self.balance = FluxBalance(w.period, w.ramp_periods * w.period, stokes, REFILL_BLOCK)
         # mean-level control at the inflow when there is one (it is the inflow that under-delivers the
         # wave's mass transport: level_control.py), else at the outflow; on the open particles only, so
         # the mass enters at the boundary itself; a closed tank (relaxation_only) conserves its mass
@@ -110,8 +118,11 @@ class WaveBoundary:
     def _species(self, t: float) -> None:
         P = self.sim.P
         entered = self._index_scratch(P.n)
+        flows = self._flows if self.balance is None else self.balance.flows
         n_in, n_dead = species_by_position(P.ng, P.n, P.x, P.kind, self.lay.length, self.width,
-                                           self.inflow, self.outflow, entered)
+                                           self.inflow, self.outflow, entered, flows)
+        if self.balance is not None:
+            self.balance.update(t)
         # the deleted are tombstones: outside every fluid particle's support, compacted at the
         # next list rebuild
         self.deleted += n_dead
@@ -141,7 +152,8 @@ class WaveBoundary:
             if m == 0:
                 continue
             free = self._free[:m]
-            free_sites(P.ng, P.n, P.x, P.z, P.kind, x_c, self.z_sites[:m], REFILL_BLOCK * self.dx, free)
+            r_block = REFILL_BLOCK if self.balance is None else self.balance.r_block
+            free_sites(P.ng, P.n, P.x, P.z, P.kind, x_c, self.z_sites[:m], r_block * self.dx, free)
             zs = self.z_sites[:m][free]
             if zs.size == 0:
                 continue
@@ -256,6 +268,10 @@ class WaveBoundary:
         out = {"created": self.created, "deleted": self.deleted, "layers_added": self.layers_added,
                "layers_removed": self.layers_removed, "node_fallbacks": self.node_fallbacks,
                "pressure": [k for k, v in PRESSURE_MODES.items() if v == self.pressure_mode][0]}
+        if self.balance is not None:
+            b = self.balance
+            out["refill_block"] = b.r_block
+            out["refill_balance"] = [{"t": t, "in": i, "out": o, "block": r} for t, i, o, r in b.history]
         if self.level is not None:
             out["level_control_current_m_s"] = self.level.u_c
             out["level_control_current_max_m_s"] = self.level.u_c_max
@@ -266,6 +282,8 @@ class WaveBoundary:
         st = {"u_in": float(self.u_in), "u_out": float(self.u_out)}
         if self.level is not None:
             st.update({f"level.{k}": v for k, v in self.level.state_dict().items()})
+        if self.balance is not None:
+            st.update({f"balance.{k}": v for k, v in self.balance.state_dict().items()})
         return st
 
     def load_extra_state(self, st: dict) -> None:
@@ -273,3 +291,5 @@ class WaveBoundary:
         self.u_out = float(np.asarray(st["u_out"]).item())
         if self.level is not None:
             self.level.load_state({k[len("level."):]: v for k, v in st.items() if k.startswith("level.")})
+        if self.balance is not None:
+            self.balance.load_state({k[len("balance."):]: v for k, v in st.items() if k.startswith("balance.")})

@@ -1,0 +1,65 @@
+"""Flux balance of the refill: the open zones pass into the tank as many particles as they take out.
+
+Over a wave period of a periodic state the tank's mass returns to itself, so the particles that the
+inflow passes into the tank (open -> fluid minus fluid -> open at x = 0) must equal those that the
+outflow takes out (at x = length; none on a beach, whose tank is closed at the far end). The refill
+(engine/boundary/tank.py) fills a site of the outer column when no particle lies within a block
+radius r_b of it, and the density of the refilled columns follows 1/r_b. Measured at dx0 = 0.01 m
+(paper-stokes, per period, resumed at 4 s, docs/validation.md): r_b = 0.9 dx0 passed 100 in and 84
+out, 0.95 dx0 86 / 86, 1.0 dx0 74 / 91; at 0.02 m 0.9 dx0 balances (22.7 / 23.0) and 0.95 dx0
+drains (20 / 23). No one radius fits every dx0, so this controller sets it: at the end of each wave
+period (from the end of the start-up ramp) it moves r_b by
+
+    delta r_b = GAIN * (passed in - taken out) / S,
+
+S the Stokes mass transport of the wave in particles per period, g H^2 T / (8 c dx0^2). From the
+sweep above the inflow falls by ~2.8 S per unit of r_b, so GAIN = 0.2 corrects half of an
+imbalance per period. r_b stays in [R_MIN, R_MAX]. The counts are whole particles, so the control is
+exact on resume (its state is in the checkpoint).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+GAIN = 0.2
+R_MIN = 0.8  # dx0; below, refilled columns pack closer than 0.8 of the lattice
+R_MAX = 1.1
+
+
+class FluxBalance:
+    def __init__(self, period: float, t_start: float, stokes_per_period: float, r_block: float):
+        self.period = period
+        self.t_start = t_start
+        self.scale = max(stokes_per_period, 1.0)
+        self.r_block = r_block
+        self.next_time = t_start
+        self.flows = np.zeros(4, dtype=np.int64)  # in->open at inflow, open->fluid at inflow, the same at the outflow
+        self.mark = np.zeros(4, dtype=np.int64)  # flows at the start of the current period
+        self.history: list[tuple[float, int, int, float]] = []  # (t, in, out, r_block) per period
+
+    def update(self, t: float) -> None:
+        """At each period end from t_start: the period's imbalance moves the block radius."""
+        if t < self.next_time - 1e-9 * self.period:
+            return
+        if t >= self.t_start + 0.5 * self.period:
+            d = self.flows - self.mark
+            passed_in = int(d[1] - d[0])
+            taken_out = int(d[2] - d[3])
+            self.r_block = float(np.clip(self.r_block + GAIN * (passed_in - taken_out) / self.scale, R_MIN, R_MAX))
+            self.history.append((float(t), passed_in, taken_out, self.r_block))
+        self.mark[:] = self.flows
+        self.next_time += self.period
+        while self.next_time <= t:
+            self.next_time += self.period
+
+    # ---------------------------------------------------------- checkpoints
+    def state_dict(self) -> dict:
+        return {"r_block": float(self.r_block), "next_time": float(self.next_time),
+                "flows": self.flows.copy(), "mark": self.mark.copy()}
+
+    def load_state(self, st: dict) -> None:
+        self.r_block = float(np.asarray(st["r_block"]).item())
+        self.next_time = float(np.asarray(st["next_time"]).item())
+        self.flows = np.array(st["flows"], dtype=np.int64)
+        self.mark = np.array(st["mark"], dtype=np.int64)

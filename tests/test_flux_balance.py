@@ -1,0 +1,99 @@
+"""The refill's flux balance (engine/boundary/flux_balance.py) against a model inflow, and in the engine.
+
+The model: per wave period the inflow passes S (1 - K (r_b - r_eq)) particles into the tank and the
+outflow takes out S, so the block radius r_eq balances them. K = 2.8 per unit of r_b is the slope of
+the measured sweep at dx0 = 0.01 m (0.9: 100 in, 0.95: 86, 1.0: 74 per period, S = 86); r_eq = 0.95
+(dx0 = 0.01 m) and 0.9 (0.02 m) are the two measured balances. Starting from REFILL_BLOCK the
+controller must bring the imbalance under 2 % of S within six periods, with whole-particle counts.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from engine.boundary.flux_balance import GAIN, R_MAX, R_MIN, FluxBalance
+from engine.boundary.tank import REFILL_BLOCK
+from engine.cases import builtin_spec
+from engine.checkpoint import load_state, state_dict
+from engine.simulation import Simulation
+
+T = 1.2
+
+
+def _model(r_eq, S, periods=12, r0=REFILL_BLOCK, K=2.8):
+    fb = FluxBalance(T, 2 * T, S, r0)
+    fb.update(2 * T)  # the start: marks the counts, no correction
+    assert fb.history == []
+    imbalance = []
+    for k in range(1, periods + 1):
+        passed = int(round(S * (1.0 - K * (fb.r_block - r_eq))))
+        fb.flows[1] += passed + 40  # 40 particles in and back out again within the period
+        fb.flows[0] += 40
+        fb.flows[2] += int(round(S))
+        fb.update(2 * T + k * T)
+        imbalance.append(passed - int(round(S)))
+    return fb, imbalance
+
+
+@pytest.mark.parametrize("r_eq, S", [(0.95, 86.2), (0.9, 21.6), (1.05, 5.4)])
+def test_balance_brings_in_to_out(r_eq, S):
+    fb, imb = _model(r_eq, S)
+    assert abs(imb[0]) > 0.05 * S or r_eq == REFILL_BLOCK  # it starts out of balance
+    assert max(abs(i) for i in imb[6:]) <= max(0.02 * S, 1)  # then in and out agree to 2 % (or 1 particle)
+    assert fb.r_block == pytest.approx(r_eq, abs=0.02)
+    assert [h[1] - h[2] for h in fb.history] == imb  # the record is the counts
+
+
+def test_balance_stays_within_its_bounds():
+    fb = FluxBalance(T, 0.0, 10.0, REFILL_BLOCK)
+    fb.update(0.0)
+    fb.flows[1] += 10_000  # a huge over-delivery
+    fb.update(T)
+    assert fb.r_block == R_MAX
+    fb.flows[2] += 100_000
+    fb.update(2 * T)
+    assert fb.r_block == R_MIN
+
+
+def test_balance_skips_a_partial_first_period_and_round_trips():
+    fb = FluxBalance(T, 2 * T, 20.0, REFILL_BLOCK)
+    fb.flows[1] += 50  # before t_start: not a period of the balance
+    fb.update(1.0)
+    assert fb.history == [] and fb.r_block == REFILL_BLOCK
+    fb.update(2 * T)
+    fb.flows[1] += 25
+    fb.flows[2] += 20
+    fb.update(3 * T)
+    assert fb.history[-1][1:3] == (25, 20)
+    assert fb.r_block == pytest.approx(REFILL_BLOCK + GAIN * 5 / 20)
+    other = FluxBalance(T, 2 * T, 20.0, REFILL_BLOCK)
+    other.load_state(fb.state_dict())
+    assert other.state_dict()["r_block"] == fb.r_block and other.next_time == fb.next_time
+    assert np.array_equal(other.flows, fb.flows) and np.array_equal(other.mark, fb.mark)
+
+
+def test_engine_counts_the_flows_and_resumes_bit_for_bit(tmp_path):
+    """paper-stokes at dx0 = 0.04 m with a half-period ramp: the balance runs from 0.6 s (period ends
+    1.8 s and 3.0 s); its counts are the species changes at each boundary, and a checkpoint at 1.5 s
+    resumes to the same gauges and the same block radius."""
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 3.2, "wave.ramp_periods": 0.5,
+                                         "numerics.refill_balance": True})
+    saved = {}
+    sim = Simulation(spec)
+    sim.add_checkpointer(1.5, lambda s: saved.setdefault("state", state_dict(s)))
+    full = sim.run()
+    assert full.status == "completed", full.reason
+    hist = full.extra["refill_balance"]
+    assert [round(h["t"] / T, 6) for h in hist] == [1.5, 2.5]
+    assert all(R_MIN <= h["block"] <= R_MAX for h in hist)
+    # the counts are whole particles of the right size: a period passes a few wave transports
+    # (5.4 particles per period at this dx0) plus the oscillation's back and forth, not thousands
+    assert all(abs(h["in"]) < 200 and abs(h["out"]) < 200 for h in hist)
+    flows = sim.boundary.balance.flows
+    assert flows[1] > 0 and flows[0] > 0 and flows[2] > 0  # particles crossed both ways at the inflow
+    resumed_sim = Simulation(spec)
+    load_state(resumed_sim, saved["state"])
+    resumed = resumed_sim.run()
+    assert np.array_equal(full.eta, resumed.eta, equal_nan=True)
+    assert resumed.extra["refill_balance"] == hist
