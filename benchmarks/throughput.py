@@ -119,6 +119,29 @@ def support_pairs(sim) -> int:
     return int(nl.nnb[P.ng:n][live].sum())
 
 
+@numba.njit(cache=True)
+def _listed_in_support(n, x, z, nbr, nnb, rc2):
+    listed = 0
+    inside = 0
+    for i in range(n):
+        for k in range(nnb[i]):
+            j = nbr[i, k]
+            listed += 1
+            if (x[i] - x[j]) ** 2 + (z[i] - z[j]) ** 2 < rc2:
+                inside += 1
+    return listed, inside
+
+
+def list_support_fraction(sim) -> float:
+    """Share of the Verlet list's pairs (support + skin) that lie inside the kernel support now: the
+    pair passes skip the rest. A fresh lattice puts whole rings of neighbours in the skin (0.82 on
+    paper-stokes at dx0 = 0.01 m), a developed wave far fewer (0.91 at t = 4 s), so a lattice times
+    ~10 % less pair work per listed pair than a real run (docs/performance.md, session 6)."""
+    P = sim.P
+    listed, inside = _listed_in_support(P.n, P.x, P.z, sim.nlist.nbr, sim.nlist.nnb, sim.rc ** 2)
+    return inside / max(listed, 1)
+
+
 def _advance(sim) -> None:
     """One step of `Simulation.run`'s loop: sample when due, then step up to the next sample time."""
     if sim.sampler.due(sim.t):
@@ -138,6 +161,7 @@ def measure(spec, threads: int, steps: int, warmup: int) -> dict:
     for _ in range(warmup):
         _advance(sim)
     compile_s = time.perf_counter() - t0
+    t_start = sim.t
     for k in sim.timings:
         sim.timings[k] = 0.0
     n_sum = 0
@@ -155,6 +179,7 @@ def measure(spec, threads: int, steps: int, warmup: int) -> dict:
         "particle_steps_per_s": n_sum / wall, "pair_evals_per_s": pairs / wall,
         "neighbours_mean": pairs / (2 * steps) / max(P.n - P.ng, 1), "dt": sim.t / max(sim.steps, 1),
         "bytes_per_particle": memory_per_particle(sim),
+        "list_in_support": list_support_fraction(sim), "t_start": t_start,
         "phases_s": {k: sim.timings.get(k, 0.0) for k in PHASES},
     }
 
@@ -183,6 +208,8 @@ def print_row(scene: str, r: dict) -> None:
     print(f"{'':12s}   step {step_ms:.2f} ms = " + ", ".join(parts) + " (ms/step)")
     print(f"{'':12s}   fluid {r['fluid']:,d}, ghosts {r['ghosts']:,d}, {r['neighbours_mean']:.1f} neighbours/particle, "
           f"dt {r['dt']:.3g} s, {r['bytes_per_particle']:.0f} bytes/particle, setup {r['setup_s']:.2f} s")
+    print(f"{'':12s}   timed from t = {r['t_start']:.3f} s; {100 * r['list_in_support']:.1f} % of the listed pairs "
+          f"inside the support (the rest is the Verlet skin)")
     sys.stdout.flush()
 
 
@@ -191,7 +218,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--particles", type=int, nargs="+", default=None, help="target particle counts (default 30000)")
     ap.add_argument("--threads", type=int, nargs="+", default=None, help="Numba thread counts (default 1 2)")
     ap.add_argument("--steps", type=int, default=None, help="timed steps per measurement (default 20)")
-    ap.add_argument("--warmup", type=int, default=2, help="untimed steps first (compilation, cache loading)")
+    ap.add_argument("--warmup", type=int, default=2, help="untimed steps first (compilation, cache loading); "
+                    "thousands of them time a developed wave instead of the initial lattice")
     ap.add_argument("--scene", choices=("still_water", "paper_stokes", "both"), default="both")
     ap.add_argument("--dx", type=float, default=0.01, help="still-water particle spacing (m)")
     ap.add_argument("--tiny", action="store_true", help="CI smoke run: ~2,000 particles, a few steps")
