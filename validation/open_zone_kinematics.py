@@ -19,14 +19,13 @@ Lagrangian transport of the discrete lattice).
 from __future__ import annotations
 
 import argparse
-import math
 
 import numpy as np
 
 from engine.boundary.open_zone import free_sites, outer_column_sites
 from engine.boundary.tank import REFILL_BLOCK
 from engine.kernels.forces import FLUID, OPEN
-from engine.waves.stokes import eta, velocity_arrays, wavenumber
+from engine.waves.stokes import eta, stokes_volume_flux, velocity_arrays, wavenumber
 
 G = 9.81
 
@@ -75,8 +74,7 @@ def run(dx: float, rule: str, periods: float = 12.0, width_cols: int = 4, height
                     is_open = np.concatenate([is_open, np.ones(add.size, dtype=bool)])
         if int(round(t / dt)) % int(round(period / dt)) == 0:
             history.append((t, int(is_open.sum()), net_in))
-    c = 2 * math.pi / k / period
-    stokes = G * height ** 2 / (8 * c) * period / dx ** 2
+    stokes = stokes_volume_flux(height, period, depth, G) * period / dx ** 2
     # transport per period over the last half of the run (after the ramp and the start)
     half = [h for h in history if h[0] >= 0.5 * t_end]
     rate = (half[-1][2] - half[0][2]) / ((half[-1][0] - half[0][0]) / period) if len(half) > 1 else float("nan")

@@ -23,7 +23,7 @@ from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.neighbors import NeighborList
 from engine.waves.stokes import eta as eta_theory
-from engine.waves.stokes import theory_order, wavenumber
+from engine.waves.stokes import stokes_volume_flux, theory_order, wavenumber
 
 BETA = 3.5
 REFILL_BLOCK = 0.9  # the refill: a site is free when no particle lies within this many dx0
@@ -69,8 +69,7 @@ class WaveBoundary:
         # the refill's block radius (dx0), set each period by the flux balance when it is on
         self.balance = None
         if self.refill and spec.numerics.refill_balance and (self.inflow or self.outflow):
-            c = 2 * math.pi / self.k / w.period  # phase speed
-            stokes = sim.gravity * w.height ** 2 / (8 * c) * w.period / self.dx ** 2
+            stokes = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) * w.period / self.dx ** 2
             self.balance = FluxBalance(w.period, w.ramp_periods * w.period, stokes, REFILL_BLOCK)
         # mean-level control at the inflow when there is one (it is the inflow that under-delivers the
         # wave's mass transport: level_control.py), else at the outflow; on the open particles only, so

@@ -136,15 +136,20 @@ def miche_limit_height(period, depth, g=G):
     return MICHE_COEFFICIENT * math.tanh(k * float(depth)) * 2.0 * math.pi / k
 
 
+def stokes_volume_flux(height, period, depth, g=G):
+    """The second-order Stokes wave's mean volume flux g H^2 / (8 c) (m^2/s per metre of crest, in
+    the wave's direction; the mass flux is rho times it, references.md)."""
+    _require_positive(height=height)
+    return g * float(height) ** 2 / (8.0 * phase_velocity(period, depth, g))
+
+
 def mass_transport_velocity(height, period, depth, g=G):
     """Return-current velocity U_r = -g H^2 / (8 c d) (m/s) in a closed flume.
 
     It balances the second-order Stokes mass flux M = rho g H^2 / (8 c) per
     metre of crest (references.md); negative = against the wave direction.
     """
-    _require_positive(height=height)
-    c = phase_velocity(period, depth, g)
-    return -g * float(height) ** 2 / (8.0 * c * float(depth))
+    return -stokes_volume_flux(height, period, depth, g) / float(depth)
 
 
 _THEORY_ORDER = {"airy": 1, "linear": 1, "stokes1": 1, "1": 1,
