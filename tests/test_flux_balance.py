@@ -97,3 +97,11 @@ def test_engine_counts_the_flows_and_resumes_bit_for_bit(tmp_path):
     resumed = resumed_sim.run()
     assert np.array_equal(full.eta, resumed.eta, equal_nan=True)
     assert resumed.extra["refill_balance"] == hist
+
+
+def test_balance_history_survives_a_checkpoint():
+    """A run resumed after some periods reports all of them, not only those after the resume."""
+    fb, _ = _model(0.95, 86.2, periods=3)
+    other = FluxBalance(T, 2 * T, 86.2, REFILL_BLOCK)
+    other.load_state(fb.state_dict())
+    assert other.history == fb.history and len(other.history) == 3

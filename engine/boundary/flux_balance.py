@@ -56,10 +56,12 @@ class FluxBalance:
     # ---------------------------------------------------------- checkpoints
     def state_dict(self) -> dict:
         return {"r_block": float(self.r_block), "next_time": float(self.next_time),
-                "flows": self.flows.copy(), "mark": self.mark.copy()}
+                "flows": self.flows.copy(), "mark": self.mark.copy(),
+                "history": np.array(self.history, dtype=np.float64).reshape(-1, 4)}
 
     def load_state(self, st: dict) -> None:
         self.r_block = float(np.asarray(st["r_block"]).item())
         self.next_time = float(np.asarray(st["next_time"]).item())
         self.flows = np.array(st["flows"], dtype=np.int64)
         self.mark = np.array(st["mark"], dtype=np.int64)
+        self.history = [(float(t), int(i), int(o), float(r)) for t, i, o, r in np.asarray(st["history"]).reshape(-1, 4)]
