@@ -102,6 +102,10 @@ class NumericsSpec(_Strict):
     # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid
     # and reflective (K_r 9 % against 3.7 % with N = 300 on paper-stokes; docs/method.md)
     relaxation_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = 300.0
+    # the same for R2 alone (the absorbing zone); null: as relaxation_steps_per_period. R1 pins the
+    # generated wave to the theory; R2 absorbs a wave that arrives ahead of the second-order theory
+    # (third-order speed-up), and the harder it forces, the more it reflects (docs/validation.md)
+    relaxation_outflow_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = None
     # a PI controller holds the tank's period-mean fluid mass at its still-water value with a uniform
     # current at one open boundary, time constant this many wave periods; null (default): off. It
     # compensated the clone rule's mass deficit; with the refill it raised the fluid-zone level

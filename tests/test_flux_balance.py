@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from engine.boundary.flux_balance import GAIN, R_MAX, R_MIN, FluxBalance
+from engine.boundary.flux_balance import GAIN, NOISE_S, R_MAX, R_MIN, FluxBalance, gain_for
 from engine.boundary.tank import REFILL_BLOCK
 from engine.cases import builtin_spec
 from engine.checkpoint import load_state, state_dict
@@ -38,9 +38,11 @@ def _model(r_eq, S, periods=12, r0=REFILL_BLOCK, K=2.8):
 
 @pytest.mark.parametrize("r_eq, S", [(0.95, 86.2), (0.9, 21.6), (1.05, 5.4)])
 def test_balance_brings_in_to_out(r_eq, S):
-    fb, imb = _model(r_eq, S)
+    # six periods at the full gain; a gain scaled down to the count noise takes longer in proportion
+    settle = math.ceil(6 * GAIN / gain_for(S))
+    fb, imb = _model(r_eq, S, periods=2 * settle)
     assert abs(imb[0]) > 0.05 * S or r_eq == REFILL_BLOCK  # it starts out of balance
-    assert max(abs(i) for i in imb[6:]) <= max(0.02 * S, 1)  # then in and out agree to 2 % (or 1 particle)
+    assert max(abs(i) for i in imb[settle:]) <= max(0.02 * S, 1)  # then in and out agree to 2 % (or 1 particle)
     assert fb.r_block == pytest.approx(r_eq, abs=0.02)
     assert [h[1] - h[2] for h in fb.history] == imb  # the record is the counts
 
@@ -66,7 +68,7 @@ def test_balance_skips_a_partial_first_period_and_round_trips():
     fb.flows[2] += 20
     fb.update(3 * T)
     assert fb.history[-1][1:3] == (25, 20)
-    assert fb.r_block == pytest.approx(REFILL_BLOCK + GAIN * 5 / 20)
+    assert fb.r_block == pytest.approx(REFILL_BLOCK + gain_for(20.0) * 5 / 20)
     other = FluxBalance(T, 2 * T, 20.0, REFILL_BLOCK)
     other.load_state(fb.state_dict())
     assert other.state_dict()["r_block"] == fb.r_block and other.next_time == fb.next_time
@@ -105,3 +107,12 @@ def test_balance_history_survives_a_checkpoint():
     other = FluxBalance(T, 2 * T, 86.2, REFILL_BLOCK)
     other.load_state(fb.state_dict())
     assert other.history == fb.history and len(other.history) == 3
+
+
+def test_gain_falls_to_the_count_noise():
+    """Full gain from NOISE_S up; below, the per-period noise of r_b, gain sqrt(2 / S), stays at its
+    S = NOISE_S size."""
+    assert gain_for(NOISE_S) == GAIN and gain_for(4 * NOISE_S) == GAIN
+    for S in (5.4, 21.6):
+        assert gain_for(S) < GAIN
+        assert gain_for(S) * math.sqrt(2 / S) == pytest.approx(GAIN * math.sqrt(2 / NOISE_S))

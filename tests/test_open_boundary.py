@@ -36,6 +36,34 @@ def test_blend_factor_is_one_at_fluid_edge_and_zero_at_open_zone():
     assert blend_factor(0.5, 3.5) == pytest.approx(1 - (math.exp(0.5**3.5) - 1) / (math.e - 1), rel=1e-12)
 
 
+def _blend_once(overrides):
+    """u of every mobile particle after one boundary pass at t = 3 s, dt = 1 ms, from u = 0.2 m/s."""
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, **overrides})
+    sim = Simulation(spec)
+    P = sim.P
+    P.u[P.ng:P.n] = 0.2
+    sim.boundary.after_step(3.0, 1e-3)
+    return sim, P.x[:P.n].copy(), P.u[:P.n].copy(), P.kind[:P.n].copy()
+
+
+def test_outflow_zone_takes_its_own_relaxation_strength():
+    """relaxation_outflow_steps_per_period sets R2's blend alone: R1's particles get the same u, R2's
+    are pulled further from 0.2 m/s towards the wave when R2 is made stronger."""
+    sim, x, u_same, kind = _blend_once({})
+    _, x2, u_strong, kind2 = _blend_once({"numerics.relaxation_outflow_steps_per_period": 3000.0})
+    assert np.array_equal(x, x2) and np.array_equal(kind, kind2)
+    L, length = sim.boundary.lay.relaxation_length, sim.boundary.lay.length
+    ng = sim.P.ng
+    fluid = np.zeros(x.size, dtype=bool)
+    fluid[ng:] = (x[ng:] > 0.0) & (x[ng:] < length)
+    r1 = fluid & (x < 0.5 * L)
+    r2 = fluid & (x > length - 0.5 * L)
+    assert r1.sum() > 50 and r2.sum() > 50
+    assert np.array_equal(u_same[r1], u_strong[r1])
+    assert np.all(np.abs(u_strong[r2] - 0.2) >= np.abs(u_same[r2] - 0.2) - 1e-15)
+    assert np.abs(u_strong[r2] - 0.2).mean() > 2 * np.abs(u_same[r2] - 0.2).mean()
+
+
 def test_auto_tank_length_is_two_relaxation_zones_and_one_wavelength():
     spec = builtin_spec("paper-stokes", {"tank.length": None, "gauges": [{"name": "c", "x": 3.0}]})
     lay = layout(spec)

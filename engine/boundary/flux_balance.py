@@ -16,6 +16,12 @@ S the Stokes mass transport of the wave in particles per period, g H^2 T / (8 c 
 sweep above the inflow falls by ~2.8 S per unit of r_b, so GAIN = 0.2 corrects half of an
 imbalance per period. r_b stays in [R_MIN, R_MAX]. The counts are whole particles, so the control is
 exact on resume (its state is in the checkpoint).
+
+The counts carry the noise of whole particles crossing, ~sqrt(2 S) a period, which moves r_b by
+GAIN sqrt(2 / S) a period: 0.03 at S = 86 (dx0 = 0.01 m), but 0.12 at S = 5.4 (0.04 m), where
+r_b random-walked over its whole range (docs/validation.md, session 6). Below NOISE_S the gain
+falls as sqrt(S / NOISE_S), which keeps that noise at its S = NOISE_S size and settles more slowly
+(the time constant grows as 1 / gain).
 """
 
 from __future__ import annotations
@@ -23,8 +29,14 @@ from __future__ import annotations
 import numpy as np
 
 GAIN = 0.2
+NOISE_S = 86.0  # particles per period: below it the gain is scaled down to the count noise
 R_MIN = 0.8  # dx0; below, refilled columns pack closer than 0.8 of the lattice
 R_MAX = 1.1
+
+
+def gain_for(stokes_per_period: float) -> float:
+    """The controller's gain: GAIN, scaled by sqrt(S / NOISE_S) below NOISE_S."""
+    return GAIN * min(1.0, (max(stokes_per_period, 1.0) / NOISE_S) ** 0.5)
 
 
 class FluxBalance:
@@ -32,6 +44,7 @@ class FluxBalance:
         self.period = period
         self.t_start = t_start
         self.scale = max(stokes_per_period, 1.0)
+        self.gain = gain_for(self.scale)
         self.r_block = r_block
         self.next_time = t_start
         self.flows = np.zeros(4, dtype=np.int64)  # in->open at inflow, open->fluid at inflow, the same at the outflow
@@ -46,7 +59,7 @@ class FluxBalance:
             d = self.flows - self.mark
             passed_in = int(d[1] - d[0])
             taken_out = int(d[2] - d[3])
-            self.r_block = float(np.clip(self.r_block + GAIN * (passed_in - taken_out) / self.scale, R_MIN, R_MAX))
+            self.r_block = float(np.clip(self.r_block + self.gain * (passed_in - taken_out) / self.scale, R_MIN, R_MAX))
             self.history.append((float(t), passed_in, taken_out, self.r_block))
         self.mark[:] = self.flows
         self.next_time += self.period

@@ -47,6 +47,8 @@ class WaveBoundary:
         self.pressure_mode = PRESSURE_MODES[spec.numerics.open_pressure]
         self.relax = lay.relaxation_length > 0
         self.relax_n = spec.numerics.relaxation_steps_per_period
+        n2 = spec.numerics.relaxation_outflow_steps_per_period
+        self.relax_n2 = self.relax_n if n2 is None else n2
         self.refill = spec.numerics.open_creation == "refill"
         self.inflow = lay.inflow_open
         self.outflow = lay.outflow_open
