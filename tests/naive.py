@@ -137,7 +137,8 @@ def mls(x0, z0, nb, x, z, rho, m, f, h, kernel, order):
 # ------------------------------------------------------------------ ghosts
 
 def update_ghosts(ng, xm, zm, nx, nz, x, z, u, w, rho, p, m, h, kernel, rho0, c0, gravity):
-    """(p, rho, u, w) of ghosts [0, ng) from linear-MLS values at their mirror points (free slip)."""
+    """(p, rho, u, w) of ghosts [0, ng) from linear-MLS values at their mirror points (free slip),
+    each held within the range of the fitted particles' values."""
     pg, rg, ug, wg = (np.zeros(ng) for _ in range(4))
     rc = support(kernel, h)
     mobile = np.arange(ng, len(x))
@@ -147,6 +148,9 @@ def update_ghosts(ng, xm, zm, nx, nz, x, z, u, w, rho, p, m, h, kernel, rho0, c0
         wv = kernel_w(np.hypot(x[nb] - xm[g], z[nb] - zm[g]), h, kernel) * m[nb] / rho[nb]
         c = (b0 + b1 * (x[nb] - xm[g]) / h + b2 * (z[nb] - zm[g]) / h) * wv
         pm, um, wm = c @ p[nb], c @ u[nb], c @ w[nb]
+        if wv.sum() >= 0.05:  # bounded: within the range of the values it is fitted to
+            f = nb[wv > 0]
+            pm, um, wm = (float(np.clip(v, a[f].min(), a[f].max())) for v, a in ((pm, p), (um, u), (wm, w)))
         rhom = rho0 + pm / c0**2
         pg[g] = pm + rhom * (-gravity) * (z[g] - zm[g])  # P_g = P_m + rho_m g.(r_g - r_m), g = (0, -gravity)
         rg[g] = rho0 + pg[g] / c0**2

@@ -479,3 +479,37 @@ def test_half_neighbour_lists_hold_each_pair_once():
     for q in range(n):
         want = [j for j in full[q] if j > q and not (kind[q] == WALL and kind[j] == WALL)]
         np.testing.assert_array_equal(np.sort(nl.nbr[q, : nl.nnb[q]]), want)
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_ghost_fit_stays_within_the_range_of_its_particles(kernel):
+    """A mirror point above a thin film (two rows of particles under it, a steep pressure gradient
+    across them): the linear fit alone extrapolates below the film's lowest pressure; the ghost takes
+    no value outside the range of the particles it is fitted to (paper-beach's shoreline film)."""
+    from engine.kernels.ghosts import update_ghosts
+    h = 0.013
+    xs = np.arange(-0.05, 0.0501, 0.007)
+    fx = np.concatenate([xs, xs])
+    fz = np.concatenate([np.full(xs.size, 0.004), np.full(xs.size, 0.011)])
+    ng = 1
+    x = np.concatenate([[0.0], fx])
+    z = np.concatenate([[-0.02], fz])
+    p = np.concatenate([[0.0], 5_000.0 - 4e5 * (fz - 0.004)])  # 5 kPa at the wall row, 2.2 kPa above
+    u = np.concatenate([[0.0], 0.3 + 50.0 * (fz - 0.004)])
+    w = np.concatenate([[0.0], -0.5 - 100.0 * (fz - 0.004)])
+    rho = np.full(x.size, RHO0)
+    m = np.full(x.size, RHO0 * 0.007**2)
+    xm, zm, nxg, nzg = np.array([0.0]), np.array([0.02]), np.array([0.0]), np.array([1.0])
+    mnbr = np.arange(1, x.size, dtype=np.int64)[None, :].copy()
+    mnnb = np.array([mnbr.shape[1]], dtype=np.int64)
+    nb = mnbr[0][np.hypot(fx - xm[0], fz - zm[0]) < smoothing.support_radius(kernel, h)]
+    b0, b1, b2 = naive.linear_mls_weights(xm[0], zm[0], nb, x, z, rho, m, h, kernel)
+    assert b0 != 0.0 and (b1, b2) != (0.0, 0.0)  # the linear fit, not a fallback
+    wv = naive.kernel_w(np.hypot(x[nb] - xm[0], z[nb] - zm[0]), h, kernel) * m[nb] / rho[nb]
+    c = (b0 + b1 * (x[nb] - xm[0]) / h + b2 * (z[nb] - zm[0]) / h) * wv
+    assert c @ p[nb] < p[1:].min() - 1000.0  # unbounded, the fit would go far below the film's pressure
+    assert c @ w[nb] < w[1:].min() - 0.1
+    update_ghosts(ng, x, z, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, RHO0, 20.0, 0.0, False)
+    assert p[0] == pytest.approx(p[1:].min(), rel=1e-12)  # held at the film's lowest pressure
+    assert u[0] == pytest.approx(u[1:].max(), rel=1e-12)
+    assert -w[0] == pytest.approx(w[1:].min(), rel=1e-12)  # normal velocity mirrored

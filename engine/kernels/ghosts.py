@@ -40,6 +40,8 @@ def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m
     """Fields of ghost g from its mirror point; w_row: scratch of the row's kernel values."""
     a00 = a01 = a02 = a11 = a12 = a22 = 0.0
     p0 = p1 = p2 = u0 = u1 = u2 = w0 = w1 = w2 = 0.0
+    plo = ulo = wlo = np.inf
+    phi = uhi = whi = -np.inf
     x0 = xm[g]
     z0 = zm[g]
     cnt = mnnb[g]
@@ -66,6 +68,12 @@ def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m
         a11 += wv * qx * qx
         a12 += wv * qx * qz
         a22 += wv * qz * qz
+        plo = min(plo, p[j])
+        phi = max(phi, p[j])
+        ulo = min(ulo, u[j])
+        uhi = max(uhi, u[j])
+        wlo = min(wlo, w[j])
+        whi = max(whi, w[j])
         pj = p[j] * wv
         uj = u[j] * wv
         wj = w[j] * wv
@@ -92,6 +100,15 @@ def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m
     pm = b0 * p0 + b1 * p1 + b2 * p2
     um = b0 * u0 + b1 * u1 + b2 * u2
     wm = b0 * w0 + b1 * w1 + b2 * w2
+    if a00 >= _MIN_SUPPORT:
+        # bounded fit: no value outside the range of the particles it is fitted to. At a mirror
+        # point inside the cloud a linear fit stays in range by itself; outside it (a thin film on a
+        # slope, the mirror above the water) the linear fit extrapolates, and one compressed
+        # particle's pressure made ghosts of -230 kPa that pulled the film into the slope
+        # (paper-beach at dx0 = 0.04 m, t = 5.29 s; docs/beach.md)
+        pm = min(max(pm, plo), phi)
+        um = min(max(um, ulo), uhi)
+        wm = min(max(wm, wlo), whi)
     rhom = rho0 + pm * inv_c2
     pg = pm - rhom * gravity * (zg[g] - zm[g])  # g = (0, -gravity)
     p[g] = pg
