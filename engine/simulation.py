@@ -247,7 +247,16 @@ class Simulation:
             P.compact(~dead)
         out = self._bin()
         if out:
-            raise Diverged("escaped_domain", self.t, f"{out} particle(s) outside the domain box")
+            g = self.grid
+            x, z = P.x[P.ng:P.n], P.z[P.ng:P.n]
+            gone = np.nonzero(~((x >= g.x_lo) & (x < g.x_lo + g.ncx * g.cell) &
+                                (z >= g.z_lo) & (z < g.z_lo + g.ncz * g.cell)))[0]
+            where = ""
+            if gone.size:
+                i = P.ng + int(gone[0])
+                where = (f", first at x = {P.x[i]:.3f} m, z = {P.z[i]:.3f} m, u = {P.u[i]:.2f}, w = {P.w[i]:.2f} m/s "
+                         f"(box x {g.x_lo:.3f}..{g.x_lo + g.ncx * g.cell:.3f}, z {g.z_lo:.3f}..{g.z_lo + g.ncz * g.cell:.3f} m)")
+            raise Diverged("escaped_domain", self.t, f"{out} particle(s) outside the domain box{where}")
         # locality: mobile particles in cell order (ghosts keep [0, ng))
         order = P.sorted_idx[: P.n]
         order = order[order >= P.ng] - P.ng

@@ -125,6 +125,12 @@ def test_an_injected_fault_is_caught_with_its_code(code, fault, overrides):
     assert res.t_end < 2.0  # caught within the averaging window of the slow checks
 
 
+def test_an_escaped_particle_is_named_by_where_it_went():
+    _, res = _run_with(far_away, _still(), at=T_INJECT)
+    assert res.reason_code == "escaped_domain"
+    assert "first at x = 1000.000 m" in res.reason and "box x " in res.reason
+
+
 def test_the_same_case_without_a_fault_completes():
     for overrides in ({}, {"numerics.dt": 8.0e-4}):
         res = Simulation(_still(**overrides, duration=2.0)).run()
