@@ -97,6 +97,12 @@ class NumericsSpec(_Strict):
     # the refill's block radius set each wave period so that the inflow passes into the tank what the
     # outflow takes out (engine/boundary/flux_balance.py); false: the fixed REFILL_BLOCK = 0.9 dx0
     refill_balance: bool = False
+    # no-penetration: a fluid particle that reaches a wall's line is put back on it and loses its
+    # velocity into the wall (engine.scene.walls.hold_off_walls). null: on for `scene: beach`, whose
+    # backwash film is thinner than the ghost layer (paper-beach crossed its slope without it), off
+    # elsewhere, where the ghosts alone are the method (method.md section 3) and the stability
+    # suite's must-fail rows measure where they fail
+    no_penetration: bool | None = None
     # relaxation zones blend u with weight a_r(chi) (method.md section 4) applied as a_r^(N dt / T):
     # as strong per unit time as one blend every T/N, whatever dt is. null blends literally once per
     # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid

@@ -89,6 +89,7 @@ def state_dict(sim) -> dict:
         "amax": float(sim._amax),
         "dt_sum": float(sim.dt_sum),
         "n_sum": float(sim.n_sum),
+        "wall_corrections": int(getattr(sim, "wall_corrections", 0)),
         "wall_time_s": float(elapsed_wall_s(sim)),
         "numba_threads": int(_numba_threads()),
     }
@@ -254,6 +255,8 @@ def load_state(sim, state: dict) -> None:
     sim._amax = float(_scalar(state["amax"]))
     sim.dt_sum = float(_scalar(state["dt_sum"]))
     sim.n_sum = float(_scalar(state["n_sum"]))
+    if "wall_corrections" in state:  # older checkpoints: none counted
+        sim.wall_corrections = int(_scalar(state["wall_corrections"]))
     sim.wall_before_s = float(_scalar(state["wall_time_s"]))
     # schedules and samples
     sim.sampler.next_time = float(_scalar(state["sampler.next_time"]))

@@ -28,7 +28,7 @@ from engine.kernels.density_gradient import N_GRAD_COMPONENTS
 from engine.kernels.forces import N_RATE_COMPONENTS
 from engine.neighbors import CellGrid, NeighborList, balanced_chunks, bin_particles, max_displacement2
 from engine.scene import Scene, build_scene
-from engine.scene.walls import behind_walls
+from engine.scene.walls import behind_walls, hold_off_walls
 
 PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "p", "m", "kind", "x_ref", "z_ref",
                    "x0", "z0", "u0", "w0", "rho_0", "ax", "az", "drho", "gradx", "gradz", "vol", "cell_id")
@@ -178,6 +178,8 @@ class Simulation:
         self.c0, self.rho0, self.gravity = sc.c0, sc.rho0, sc.gravity
         self.alpha, self.delta, self.cfl = num.alpha, num.delta, num.cfl
         self.dt_fixed = num.dt
+        self.no_penetration = (spec.scene == "beach") if num.no_penetration is None else num.no_penetration
+        self.wall_corrections = 0  # particle corrections of the no-penetration rule, run total
         self.nu = self.alpha * self.h * self.c0 / (2 * (2 + 2))
         self.t = 0.0
         self.steps = 0
@@ -354,6 +356,10 @@ class Simulation:
         corrector(P.ng, P.n, P.kind, P.x, P.z, P.u, P.w, P.rho, P.p, P.ax, P.az, P.drho,
                   P.x0, P.z0, P.u0, P.w0, P.rho_0, dt, self.rho0, self.c0)
         self.timings["integration"] += time.perf_counter() - t0
+        if self.no_penetration:
+            sc = self.scene
+            self.wall_corrections += hold_off_walls(P.ng, P.n, P.x, P.z, P.u, P.w, P.kind, FLUID, sc.walls,
+                                                    sc.wall_normals, 0.0)
         self.t += dt
         self.steps += 1
         if self.boundary is not None:
@@ -447,5 +453,6 @@ class Simulation:
             pressure=np.array(s["p"]).reshape(len(s["t"]), -1), mass=np.array(s["mass"]),
             n_particles=np.array(s["n"]), max_speed=np.array(s["umax"]),
             timings=dict(self.timings),
-            extra=self.boundary.report() if self.boundary is not None else {},
+            extra={**(self.boundary.report() if self.boundary is not None else {}),
+                   **({"wall_corrections": self.wall_corrections} if self.no_penetration else {})},
         )

@@ -119,3 +119,29 @@ def test_mass_is_conserved(run):
     P = sim.P
     np.testing.assert_array_equal(np.sort(P.m[P.ng:P.n][P.kind[P.ng:P.n] == FLUID]), mass0)
     assert np.abs(res.mass / res.mass[0] - 1).max() < 1e-12
+
+
+def test_hold_off_walls_puts_a_crossing_particle_back_on_the_slope():
+    """The no-penetration rule of scene: beach (engine.scene.walls.hold_off_walls): a fluid particle
+    behind a 1:6 slope's line is put back on it and keeps only its velocity along and away from the
+    slope; one in front of the line, or beyond the segment's ends, is not touched."""
+    from engine.scene.walls import hold_off_walls, segment_normals
+
+    poly = np.array([[0.0, -0.5], [3.0, 0.0]])  # 1:6, the fluid above it
+    normals = segment_normals(poly)
+    assert normals[0, 1] > 0
+    x = np.array([1.2, 1.2, 4.0])
+    z = np.array([-0.3 - 0.01, -0.3 + 0.02, -0.5])  # behind the line by ~1 cm; in front; beyond the end
+    u = np.array([0.5, 0.5, 0.5])
+    w = np.array([-1.0, -1.0, -1.0])
+    kind = np.zeros(3, dtype=np.int8)
+    before = (x.copy(), z.copy(), u.copy(), w.copy())
+    moved = hold_off_walls(0, 3, x, z, u, w, kind, 0, poly, normals, 0.0)
+    assert moved == 1
+    nx, nz = normals[0]
+    assert (x[0] - 0.0) * nx + (z[0] + 0.5) * nz == pytest.approx(0.0, abs=1e-12)  # on the line
+    assert u[0] * nx + w[0] * nz == pytest.approx(0.0, abs=1e-12)  # no velocity into the slope
+    tang = (before[2][0] * -nz + before[3][0] * nx)
+    assert u[0] * -nz + w[0] * nx == pytest.approx(tang, rel=1e-12)  # the along-slope part kept
+    for a, b in zip((x, z, u, w), before):
+        assert np.array_equal(a[1:], b[1:])

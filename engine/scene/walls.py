@@ -83,3 +83,46 @@ def behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol):
 def count_behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol):
     """Fluid particles whose signed distance to the nearest wall segment is below -tol."""
     return behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol)[0]
+
+
+@njit(cache=True)
+def hold_off_walls(first, n, x, z, u, w, kind, fluid_kind, seg, seg_n, d_min):
+    """No-penetration: a fluid particle closer than d_min to the nearest wall segment's line (or
+    behind it), over that segment's interior, is put back at d_min on the fluid side and loses the
+    part of its velocity that points into the wall. Returns how many particles were moved.
+
+    The ghost layer's repulsion comes from the mirror point's fields; in a film thinner than a ghost's
+    depth (the backwash on a beach) the mirror point is dry, the ghost holds nothing and a particle can
+    pass through the slope (paper-beach diverged so at its first backwash, docs/beach.md)."""
+    moved = 0
+    nseg = seg.shape[0] - 1
+    for i in range(first, n):
+        if kind[i] != fluid_kind:
+            continue
+        best = 1e300
+        sd = 0.0
+        s_best = -1
+        for s in range(nseg):
+            ax, az = seg[s, 0], seg[s, 1]
+            bx, bz = seg[s + 1, 0], seg[s + 1, 1]
+            abx, abz = bx - ax, bz - az
+            t = ((x[i] - ax) * abx + (z[i] - az) * abz) / (abx * abx + abz * abz)
+            if t < 0.0 or t > 1.0:
+                continue
+            qx, qz = ax + t * abx, az + t * abz
+            d2 = (x[i] - qx) ** 2 + (z[i] - qz) ** 2
+            if d2 < best:
+                best = d2
+                sd = (x[i] - qx) * seg_n[s, 0] + (z[i] - qz) * seg_n[s, 1]
+                s_best = s
+        if s_best < 0 or sd >= d_min:
+            continue
+        nx, nz = seg_n[s_best, 0], seg_n[s_best, 1]
+        x[i] += (d_min - sd) * nx
+        z[i] += (d_min - sd) * nz
+        un = u[i] * nx + w[i] * nz
+        if un < 0.0:
+            u[i] -= un * nx
+            w[i] -= un * nz
+        moved += 1
+    return moved
