@@ -95,8 +95,11 @@ class NumericsSpec(_Strict):
     # tank, which empties the zone in an oscillating flow (engine/boundary/tank.py, docs/method.md)
     open_creation: Literal["refill", "clone"] = "refill"
     # the refill's block radius set each wave period so that the inflow passes into the tank what the
-    # outflow takes out (engine/boundary/flux_balance.py); false: the fixed REFILL_BLOCK = 0.9 dx0
-    refill_balance: bool = False
+    # outflow takes out (engine/boundary/flux_balance.py); false: the fixed REFILL_BLOCK = 0.9 dx0.
+    # null (default): on where the tank has both an inflow and an outflow open zone (paper-stokes at
+    # dx0 = 0.01 m: MAE_a 1.80 % against 3.09 %, mass +0.07 % against +0.63 %; at 0.02 and 0.04 m
+    # within the runs' spread, docs/validation.md), off on a beach, where it has not been measured
+    refill_balance: bool | None = None
     # no-penetration: a fluid particle that reaches a wall's line is put back on it and loses its
     # velocity into the wall (engine.scene.walls.hold_off_walls). null: on for `scene: beach`, whose
     # backwash film is thinner than the ghost layer (paper-beach crossed its slope without it), off

@@ -116,3 +116,15 @@ def test_gain_falls_to_the_count_noise():
     for S in (5.4, 21.6):
         assert gain_for(S) < GAIN
         assert gain_for(S) * math.sqrt(2 / S) == pytest.approx(GAIN * math.sqrt(2 / NOISE_S))
+
+
+def test_balance_is_on_by_default_where_the_tank_has_both_open_zones():
+    def balance(case, **over):
+        return Simulation(builtin_spec(case, {"resolution.dx": 0.04, **over})).boundary.balance
+
+    assert balance("paper-stokes") is not None
+    assert balance("paper-stokes", **{"numerics.refill_balance": False}) is None
+    assert balance("paper-stokes", boundary="open_only") is not None
+    assert balance("paper-stokes", boundary="relaxation_only") is None  # no open zones
+    assert balance("paper-beach") is None  # an inflow only: not measured there
+    assert balance("paper-beach", **{"numerics.refill_balance": True}) is not None

@@ -70,7 +70,10 @@ class WaveBoundary:
         self._flows = np.zeros(4, dtype=np.int64)  # FluxBalance.flows when there is no balance
         # the refill's block radius (dx0), set each period by the flux balance when it is on
         self.balance = None
-        if self.refill and spec.numerics.refill_balance and (self.inflow or self.outflow):
+        balance = spec.numerics.refill_balance
+        if balance is None:
+            balance = self.inflow and self.outflow
+        if self.refill and balance and (self.inflow or self.outflow):
             stokes = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) * w.period / self.dx ** 2
             self.balance = FluxBalance(w.period, w.ramp_periods * w.period, stokes, REFILL_BLOCK)
         # mean-level control at the inflow when there is one (it is the inflow that under-delivers the
