@@ -106,6 +106,11 @@ class NumericsSpec(_Strict):
     # elsewhere, where the ghosts alone are the method (method.md section 3) and the stability
     # suite's must-fail rows measure where they fail
     no_penetration: bool | None = None
+    # particles that leave the domain box are deleted and counted (`particles_lost` in the report)
+    # up to this many over the run; one more ends the run (escaped_domain). null: 0.1 % of the mobile
+    # particles on a beach, where a lone particle of a run-up jet can skid up the frictionless slope
+    # and over its top end (paper-beach, 0.02 m, 8.22 s), none elsewhere
+    lost_particles_allowed: Annotated[int, Field(ge=0)] | None = None
     # relaxation zones blend u with weight a_r(chi) (method.md section 4) applied as a_r^(N dt / T):
     # as strong per unit time as one blend every T/N, whatever dt is. null blends literally once per
     # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid

@@ -90,6 +90,7 @@ def state_dict(sim) -> dict:
         "dt_sum": float(sim.dt_sum),
         "n_sum": float(sim.n_sum),
         "wall_corrections": int(getattr(sim, "wall_corrections", 0)),
+        "particles_lost": int(getattr(sim, "particles_lost", 0)),
         "wall_time_s": float(elapsed_wall_s(sim)),
         "numba_threads": int(_numba_threads()),
     }
@@ -257,6 +258,8 @@ def load_state(sim, state: dict) -> None:
     sim.n_sum = float(_scalar(state["n_sum"]))
     if "wall_corrections" in state:  # older checkpoints: none counted
         sim.wall_corrections = int(_scalar(state["wall_corrections"]))
+    if "particles_lost" in state:
+        sim.particles_lost = int(_scalar(state["particles_lost"]))
     sim.wall_before_s = float(_scalar(state["wall_time_s"]))
     # schedules and samples
     sim.sampler.next_time = float(_scalar(state["sampler.next_time"]))

@@ -180,6 +180,8 @@ class Simulation:
         self.dt_fixed = num.dt
         self.no_penetration = (spec.scene == "beach") if num.no_penetration is None else num.no_penetration
         self.wall_corrections = 0  # particle corrections of the no-penetration rule, run total
+        self.particles_lost = 0  # particles deleted for leaving the domain box, run total
+        self.lost_allowed = num.lost_particles_allowed  # resolved once the initial count is known
         self.nu = self.alpha * self.h * self.c0 / (2 * (2 + 2))
         self.t = 0.0
         self.steps = 0
@@ -203,6 +205,8 @@ class Simulation:
         self._umax = 0.0
         self._amax = 0.0
         self.n_initial = self.P.n
+        if self.lost_allowed is None:
+            self.lost_allowed = int(0.001 * (self.n_initial - self.P.ng)) if spec.scene == "beach" else 0
         self.observers: dict[str, tuple[TimeInterval, Callable[["Simulation"], None]]] = {}
         self.checkpointers: dict = {}  # name -> engine.checkpoint.Checkpointer (never shortens a step)
         self.physics_guard = PhysicsGuard(self)  # water level and kinetic energy, after each sample
@@ -236,6 +240,24 @@ class Simulation:
         return bin_particles(P.x, P.z, P.n, g.x_lo, g.z_lo, 1.0 / g.cell, g.ncx, g.ncz,
                              P.cell_id, g.cell_start, g.cursor, P.sorted_idx)
 
+    def _escaped(self) -> np.ndarray:
+        g, P = self.grid, self.P
+        x, z = P.x[P.ng:P.n], P.z[P.ng:P.n]
+        return np.nonzero(~((x >= g.x_lo) & (x < g.x_lo + g.ncx * g.cell) &
+                            (z >= g.z_lo) & (z < g.z_lo + g.ncz * g.cell)))[0]
+
+    def _lose_escaped(self) -> bool:
+        """Delete the particles outside the box if the run's allowance covers them (True: deleted)."""
+        P = self.P
+        gone = self._escaped()
+        if gone.size == 0 or self.particles_lost + gone.size > self.lost_allowed:
+            return False
+        keep = np.ones(P.n - P.ng, dtype=bool)
+        keep[gone] = False
+        P.compact(keep)
+        self.particles_lost += int(gone.size)
+        return True
+
     def neighbor_search(self) -> None:
         """Rebuild the Verlet lists when needed: compact deleted particles, reorder by cell, list."""
         P = self.P
@@ -248,11 +270,11 @@ class Simulation:
         if dead.any():
             P.compact(~dead)
         out = self._bin()
+        if out and self._lose_escaped():
+            out = self._bin()
         if out:
             g = self.grid
-            x, z = P.x[P.ng:P.n], P.z[P.ng:P.n]
-            gone = np.nonzero(~((x >= g.x_lo) & (x < g.x_lo + g.ncx * g.cell) &
-                                (z >= g.z_lo) & (z < g.z_lo + g.ncz * g.cell)))[0]
+            gone = self._escaped()
             where = ""
             if gone.size:
                 i = P.ng + int(gone[0])
@@ -454,5 +476,6 @@ class Simulation:
             n_particles=np.array(s["n"]), max_speed=np.array(s["umax"]),
             timings=dict(self.timings),
             extra={**(self.boundary.report() if self.boundary is not None else {}),
-                   **({"wall_corrections": self.wall_corrections} if self.no_penetration else {})},
+                   **({"wall_corrections": self.wall_corrections} if self.no_penetration else {}),
+                   **({"particles_lost": self.particles_lost} if self.lost_allowed else {})},
         )

@@ -131,6 +131,29 @@ def test_an_escaped_particle_is_named_by_where_it_went():
     assert "first at x = 1000.000 m" in res.reason and "box x " in res.reason
 
 
+def test_escaped_particles_within_the_allowance_are_deleted_and_counted():
+    """numerics.lost_particles_allowed: one particle out of the box is deleted and reported, the run
+    goes on; one more than the allowance ends it as before."""
+    sim, res = _run_with(far_away, _still(duration=0.6, **{"numerics.lost_particles_allowed": 1}))
+    assert res.status == "completed", res.reason
+    assert res.extra["particles_lost"] == 1
+    assert sim.P.n - sim.P.ng == sim.n_initial - sim.P.ng - 1
+
+    def two_away(s):
+        far_away(s)
+        P, idx = s.P, _fluid(s)
+        P.x[idx[0]] = -1e3
+
+    _, res = _run_with(two_away, _still(duration=0.6, **{"numerics.lost_particles_allowed": 1}))
+    assert res.reason_code == "escaped_domain"
+
+
+def test_a_beach_allows_a_thousandth_of_its_particles_to_escape():
+    sim = Simulation(builtin_spec("paper-beach", {"resolution.dx": 0.04}))
+    assert sim.lost_allowed == int(0.001 * (sim.n_initial - sim.P.ng)) > 0
+    assert Simulation(_still()).lost_allowed == 0
+
+
 def test_the_same_case_without_a_fault_completes():
     for overrides in ({}, {"numerics.dt": 8.0e-4}):
         res = Simulation(_still(**overrides, duration=2.0)).run()
