@@ -111,8 +111,9 @@ class WaveBoundary:
             relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA, taper_in, power,
                        scratch)
             if self.has_r2:
+                power2 = 1.0 if self.relax_n2 is None else self.relax_n2 * dt / self.wave[1]
                 relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, self.lay.length - L, L, -1.0,
-                           self.r2_wave_target, *self.wave, BETA, taper_out, power, scratch)
+                           self.r2_wave_target, *self.wave, BETA, taper_out, power2, scratch)
         if self.inflow or self.outflow:
             self._species(t)
             self._top_layers(t)
