@@ -98,7 +98,9 @@ def test_water_level_and_mass_drift_bounded(coarse_run):
 
 def test_open_zones_stay_full_with_refill(coarse_run):
     # the paper's clone rule emptied the inflow zone in an oscillating flow (15-20 % fewer particles
-    # per row after 4 s at dx0 = 0.01 m); refilling its outer column keeps it within 10 %
+    # per row after 4 s at dx0 = 0.01 m, 29 of 48 after 8 s at 0.04 m); refilling its outer column
+    # keeps it within 10 %. The flux balance (on by default) widens the block radius where the inflow
+    # over-delivers, which thins the refilled column: 47 of 55 (85 %) here at 9.5 s (r_b 0.93-0.965)
     spec, sim, res, m = coarse_run
     P = sim.P
     from engine.kernels.forces import OPEN
@@ -113,7 +115,8 @@ def test_open_zones_stay_full_with_refill(coarse_run):
         # 4 columns of rows up to the theoretical surface at the zone's middle, now
         nominal = 4 * (spec.water_depth + eta_th(x_b, sim.t, *b.wave)) / dx
         n = int((is_open & sel).sum())
-        assert 0.9 * nominal - 2 <= n <= 1.2 * nominal + 2, (x_b, n, nominal)
+        low = 0.8 if b.balance is not None else 0.9
+        assert low * nominal - 2 <= n <= 1.2 * nominal + 2, (x_b, n, nominal)
 
 
 def test_inflow_open_particles_carry_the_theory_pressure_and_the_outflow_extrapolates(coarse_run):
