@@ -111,6 +111,10 @@ class NumericsSpec(_Strict):
     # particles on a beach, where a lone particle of a run-up jet can skid up the frictionless slope
     # and over its top end (paper-beach, 0.02 m, 8.22 s), none elsewhere
     lost_particles_allowed: Annotated[int, Field(ge=0)] | None = None
+    # a tank closed at the far end (a beach) must carry the wave's Stokes transport back: true adds
+    # the return current -g H^2 / (8 c d) (ramped as H^2) to the inflow's prescribed u and to R1's
+    # target. Off by default: measured only at dx0 = 0.04 m so far (docs/beach.md)
+    return_current: bool = False
     # relaxation zones blend u with weight a_r(chi) (method.md section 4) applied as a_r^(N dt / T):
     # as strong per unit time as one blend every T/N, whatever dt is. null blends literally once per
     # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid

@@ -160,3 +160,35 @@ def test_free_sites_marks_sites_near_particles():
     # particle 0 is 0.05 dx from site 2 (blocks it) and 0.95 dx from site 3; particle 1 is 0.75 dx
     # below site 5 (blocks it) and 0.25 dx above site 4 (blocks it); particle 2 is 2.5 dx away
     assert list(np.flatnonzero(~free)) == [2, 4, 5]
+
+
+def test_return_current_of_a_closed_tank_enters_the_inflow_and_r1():
+    """numerics.return_current on a beach (closed at the far end): the inflow's open particles carry
+    the theory's u plus U_r = -g H^2 / (8 c d), and R1 blends towards the wave plus U_r."""
+    from engine.kernels.forces import OPEN
+    from engine.waves.stokes import mass_transport_velocity
+
+    def once(flag):
+        spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.return_current": flag})
+        sim = Simulation(spec)
+        P = sim.P
+        P.u[P.ng:P.n] = 0.2
+        sim.boundary.after_step(5.0, 1e-3)  # after the 4 s ramp
+        return sim, P.x[:P.n].copy(), P.u[:P.n].copy(), P.kind[:P.n].copy()
+
+    sim, x, u_off, kind = once(False)
+    _, x2, u_on, kind2 = once(True)
+    assert np.array_equal(x, x2) and np.array_equal(kind, kind2)
+    w = sim.spec.wave
+    u_r = mass_transport_velocity(w.height, w.period, sim.spec.water_depth)
+    assert sim.boundary.u_return == 0.0 and u_r < -0.01
+    ng = sim.P.ng
+    inflow_open = np.zeros(x.size, dtype=bool)
+    inflow_open[ng:] = (kind[ng:] == OPEN) & (x[ng:] < 0.0)
+    assert inflow_open.sum() > 20
+    np.testing.assert_allclose(u_on[inflow_open] - u_off[inflow_open], u_r, rtol=1e-9)
+    L = sim.boundary.lay.relaxation_length
+    r1 = np.zeros(x.size, dtype=bool)
+    r1[ng:] = (kind[ng:] == 0) & (x[ng:] > 0.0) & (x[ng:] < 0.5 * L)
+    d = u_on[r1] - u_off[r1]
+    assert r1.sum() > 50 and np.all(d < 0.0) and np.all(d >= u_r - 1e-12)  # (1 - a) U_r, 0 < 1 - a <= 1

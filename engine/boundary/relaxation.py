@@ -41,7 +41,7 @@ def zone_members(first, n, kind, x, x_edge, length, direction, out):
 
 @njit(parallel=True, cache=True)
 def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
-                   height, period, depth, k, order, t_ramp, beta, wall_taper, power):
+                   height, period, depth, k, order, t_ramp, beta, wall_taper, power, u_offset=0.0):
     for q in prange(idx.shape[0]):
         i = idx[q]
         chi = direction * (x_edge - x[i]) / length
@@ -53,12 +53,14 @@ def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
             ut = u_velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
             if wall_taper > 0.0:
                 ut *= min((1.0 - chi) * length / wall_taper, 1.0)
+            ut += u_offset
         u[i] = a * u[i] + (1.0 - a) * ut
 
 
 @njit(cache=True)
 def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_target,
-               height, period, depth, k, order, t_ramp, beta, wall_taper, power=1.0, scratch=None):
+               height, period, depth, k, order, t_ramp, beta, wall_taper, power=1.0, scratch=None,
+               u_offset=0.0):
     """Blend u of fluid particles with 0 < chi <= 1, chi = direction * (x_edge - x) / length.
 
     direction = +1 for R1 (the zone lies at x < x_edge), -1 for R2 (x > x_edge).
@@ -68,6 +70,7 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
     particles through the wall.
     power: the blend weight is a_r^power (power = N dt / T for relaxation_steps_per_period = N).
     scratch: an int64 work array of at least n entries (allocated when None).
+    u_offset: a uniform current added to the wave target (the return current of a closed tank).
 
     The zone's particles are gathered first and the blend runs in parallel over them: particles
     are stored in cell order, so a zone is one contiguous stretch of the arrays, and a parallel
@@ -77,4 +80,4 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
         scratch = np.empty(n, dtype=np.int64)
     cnt = zone_members(first, n, kind, x, x_edge, length, direction, scratch)
     _relax_members(scratch[:cnt], x, z, u, t, x_edge, length, direction, wave_target,
-                   height, period, depth, k, order, t_ramp, beta, wall_taper, power)
+                   height, period, depth, k, order, t_ramp, beta, wall_taper, power, u_offset)

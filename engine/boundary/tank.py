@@ -23,7 +23,7 @@ from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.neighbors import NeighborList
 from engine.waves.stokes import eta as eta_theory
-from engine.waves.stokes import stokes_volume_flux, theory_order, wavenumber
+from engine.waves.stokes import mass_transport_velocity, ramp, stokes_volume_flux, theory_order, wavenumber
 
 BETA = 3.5
 REFILL_BLOCK = 0.9  # the refill: a site is free when no particle lies within this many dx0
@@ -81,6 +81,10 @@ class WaveBoundary:
         # the mass enters at the boundary itself; a closed tank (relaxation_only) conserves its mass
         self.level = None
         self.u_in = self.u_out = 0.0  # uniform currents added to the prescribed velocity, +x
+        # the return current of a tank closed at the far end (numerics.return_current), full value
+        self.u_return = 0.0
+        if spec.numerics.return_current and self.inflow and not self.outflow:
+            self.u_return = mass_transport_velocity(w.height, w.period, self.d, sim.gravity)
         n_ctl = spec.numerics.level_control_periods
         if n_ctl is not None and (self.inflow or self.outflow):
             self.level = LevelControl(w.period, self.d, sim.rho0, n_ctl, sim.P.fluid_mass(0.0, lay.length))
@@ -109,7 +113,7 @@ class WaveBoundary:
             power = 1.0 if self.relax_n is None else self.relax_n * dt / self.wave[1]
             scratch = self._index_scratch(P.n)
             relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA, taper_in, power,
-                       scratch)
+                       scratch, self._return_now(t))
             if self.has_r2:
                 power2 = 1.0 if self.relax_n2 is None else self.relax_n2 * dt / self.wave[1]
                 relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, self.lay.length - L, L, -1.0,
@@ -267,7 +271,14 @@ class WaveBoundary:
         self.node_fallbacks += int((used < 2).sum())
         set_open_particles(idx, P.x, P.z, P.u, P.w, P.p, P.rho, w_node, p_node, gx, gz, used, node_x, node_z,
                            t, dt, self.c_w, sim.rho0, sim.c0, sim.gravity, self.pressure_mode, *self.wave,
-                           0.5 * self.lay.length, self.u_in, self.u_out, -self.d + 0.5 * self.dx)
+                           0.5 * self.lay.length, self.u_in + self._return_now(t), self.u_out,
+                           -self.d + 0.5 * self.dx)
+
+    def _return_now(self, t: float) -> float:
+        """The return current at t: the transport goes as H^2, so the ramp enters squared."""
+        if self.u_return == 0.0:
+            return 0.0
+        return self.u_return * ramp(t, self.wave[5]) ** 2
 
     def report(self) -> dict:
         out = {"created": self.created, "deleted": self.deleted, "layers_added": self.layers_added,
@@ -277,6 +288,8 @@ class WaveBoundary:
             b = self.balance
             out["refill_block"] = b.r_block
             out["refill_balance"] = [{"t": t, "in": i, "out": o, "block": r} for t, i, o, r in b.history]
+        if self.u_return != 0.0:
+            out["return_current_m_s"] = self.u_return
         if self.level is not None:
             out["level_control_current_m_s"] = self.level.u_c
             out["level_control_current_max_m_s"] = self.level.u_c_max
