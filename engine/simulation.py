@@ -181,7 +181,6 @@ class Simulation:
         self.no_penetration = (spec.scene == "beach") if num.no_penetration is None else num.no_penetration
         self.wall_corrections = 0  # particle corrections of the no-penetration rule, run total
         self.particles_lost = 0  # particles deleted for leaving the domain box, run total
-        self.lost_allowed = num.lost_particles_allowed  # resolved once the initial count is known
         self.nu = self.alpha * self.h * self.c0 / (2 * (2 + 2))
         self.t = 0.0
         self.steps = 0
@@ -205,6 +204,7 @@ class Simulation:
         self._umax = 0.0
         self._amax = 0.0
         self.n_initial = self.P.n
+        self.lost_allowed = spec.numerics.lost_particles_allowed
         if self.lost_allowed is None:
             self.lost_allowed = int(0.001 * (self.n_initial - self.P.ng)) if spec.scene == "beach" else 0
         self.observers: dict[str, tuple[TimeInterval, Callable[["Simulation"], None]]] = {}
@@ -240,16 +240,20 @@ class Simulation:
         return bin_particles(P.x, P.z, P.n, g.x_lo, g.z_lo, 1.0 / g.cell, g.ncx, g.ncz,
                              P.cell_id, g.cell_start, g.cursor, P.sorted_idx)
 
-    def _escaped(self) -> np.ndarray:
-        g, P = self.grid, self.P
-        x, z = P.x[P.ng:P.n], P.z[P.ng:P.n]
-        return np.nonzero(~((x >= g.x_lo) & (x < g.x_lo + g.ncx * g.cell) &
-                            (z >= g.z_lo) & (z < g.z_lo + g.ncz * g.cell)))[0]
+    def _box(self) -> tuple[float, float, float, float]:
+        g = self.grid
+        return g.x_lo, g.x_lo + g.ncx * g.cell, g.z_lo, g.z_lo + g.ncz * g.cell
 
-    def _lose_escaped(self) -> bool:
-        """Delete the particles outside the box if the run's allowance covers them (True: deleted)."""
+    def _escaped(self) -> np.ndarray:
+        """Indices (from ng) of the mobile particles outside the cell grid's box."""
         P = self.P
-        gone = self._escaped()
+        x0, x1, z0, z1 = self._box()
+        x, z = P.x[P.ng:P.n], P.z[P.ng:P.n]
+        return np.nonzero(~((x >= x0) & (x < x1) & (z >= z0) & (z < z1)))[0]
+
+    def _lose_escaped(self, gone: np.ndarray) -> bool:
+        """Delete the particles `gone` if the run's allowance covers them (True: deleted)."""
+        P = self.P
         if gone.size == 0 or self.particles_lost + gone.size > self.lost_allowed:
             return False
         keep = np.ones(P.n - P.ng, dtype=bool)
@@ -270,16 +274,16 @@ class Simulation:
         if dead.any():
             P.compact(~dead)
         out = self._bin()
-        if out and self._lose_escaped():
+        gone = self._escaped() if out else None
+        if out and self._lose_escaped(gone):
             out = self._bin()
         if out:
-            g = self.grid
-            gone = self._escaped()
+            x0, x1, z0, z1 = self._box()
             where = ""
             if gone.size:
                 i = P.ng + int(gone[0])
                 where = (f", first at x = {P.x[i]:.3f} m, z = {P.z[i]:.3f} m, u = {P.u[i]:.2f}, w = {P.w[i]:.2f} m/s "
-                         f"(box x {g.x_lo:.3f}..{g.x_lo + g.ncx * g.cell:.3f}, z {g.z_lo:.3f}..{g.z_lo + g.ncz * g.cell:.3f} m)")
+                         f"(box x {x0:.3f}..{x1:.3f}, z {z0:.3f}..{z1:.3f} m)")
             raise Diverged("escaped_domain", self.t, f"{out} particle(s) outside the domain box{where}")
         # locality: mobile particles in cell order (ghosts keep [0, ng))
         order = P.sorted_idx[: P.n]

@@ -110,12 +110,12 @@ class WaveBoundary:
             L = self.lay.relaxation_length
             taper_in = 0.0 if self.inflow else 3.0 * sim.h  # a wall behind R1 (relaxation_only)
             taper_out = 0.0 if self.outflow else 3.0 * sim.h
-            power = 1.0 if self.relax_n is None else self.relax_n * dt / self.wave[1]
+            power = self._blend_power(self.relax_n, dt)
             scratch = self._index_scratch(P.n)
             relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *self.wave, BETA, taper_in, power,
                        scratch, self._return_now(t))
             if self.has_r2:
-                power2 = 1.0 if self.relax_n2 is None else self.relax_n2 * dt / self.wave[1]
+                power2 = self._blend_power(self.relax_n2, dt)
                 relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, self.lay.length - L, L, -1.0,
                            self.r2_wave_target, *self.wave, BETA, taper_out, power2, scratch)
         if self.inflow or self.outflow:
@@ -273,6 +273,10 @@ class WaveBoundary:
                            t, dt, self.c_w, sim.rho0, sim.c0, sim.gravity, self.pressure_mode, *self.wave,
                            0.5 * self.lay.length, self.u_in + self._return_now(t), self.u_out,
                            -self.d + 0.5 * self.dx)
+
+    def _blend_power(self, n, dt: float) -> float:
+        """The exponent of a zone's blend weight: N dt / T for N blends a period, 1 (literal) for None."""
+        return 1.0 if n is None else n * dt / self.wave[1]
 
     def _return_now(self, t: float) -> float:
         """The return current at t: the transport goes as H^2, so the ramp enters squared."""

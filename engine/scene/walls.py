@@ -47,31 +47,40 @@ def nearest_on_polyline(px: np.ndarray, pz: np.ndarray, poly: np.ndarray):
 
 
 @njit(cache=True)
+def nearest_segment(xi, zi, seg, seg_n):
+    """(s, signed distance) of the segment whose interior lies nearest to (xi, zi), the distance
+    positive on the side seg_n points to; (-1, 0.0) when the point projects onto no interior (only
+    the segment interiors decide: a vertex is never crossed alone)."""
+    best = 1e300
+    sd = 0.0
+    s_best = -1
+    for s in range(seg.shape[0] - 1):
+        ax, az = seg[s, 0], seg[s, 1]
+        abx, abz = seg[s + 1, 0] - ax, seg[s + 1, 1] - az
+        t = ((xi - ax) * abx + (zi - az) * abz) / (abx * abx + abz * abz)
+        if t < 0.0 or t > 1.0:
+            continue
+        qx, qz = ax + t * abx, az + t * abz
+        d2 = (xi - qx) ** 2 + (zi - qz) ** 2
+        if d2 < best:
+            best = d2
+            sd = (xi - qx) * seg_n[s, 0] + (zi - qz) * seg_n[s, 1]
+            s_best = s
+    return s_best, sd
+
+
+@njit(cache=True)
 def behind_walls(first, n, x, z, kind, fluid_kind, seg, seg_n, tol):
     """(count, i_deepest, depth): the fluid particles whose signed distance to the nearest wall
     segment is below -tol, the one deepest behind (-1 when none) and how deep (m, >= 0)."""
     count = 0
     worst_i = -1
     worst = 0.0
-    nseg = seg.shape[0] - 1
     for i in range(first, n):
         if kind[i] != fluid_kind:
             continue
-        best = 1e300
-        sd = 0.0
-        for s in range(nseg):
-            ax, az = seg[s, 0], seg[s, 1]
-            bx, bz = seg[s + 1, 0], seg[s + 1, 1]
-            abx, abz = bx - ax, bz - az
-            t = ((x[i] - ax) * abx + (z[i] - az) * abz) / (abx * abx + abz * abz)
-            if t < 0.0 or t > 1.0:
-                continue  # only the segment interiors decide (a vertex is never crossed alone)
-            qx, qz = ax + t * abx, az + t * abz
-            d2 = (x[i] - qx) ** 2 + (z[i] - qz) ** 2
-            if d2 < best:
-                best = d2
-                sd = (x[i] - qx) * seg_n[s, 0] + (z[i] - qz) * seg_n[s, 1]
-        if best < 1e299 and sd < -tol:
+        s_best, sd = nearest_segment(x[i], z[i], seg, seg_n)
+        if s_best >= 0 and sd < -tol:
             count += 1
             if -sd > worst:
                 worst = -sd
@@ -95,26 +104,10 @@ def hold_off_walls(first, n, x, z, u, w, kind, fluid_kind, seg, seg_n, d_min):
     depth (the backwash on a beach) the mirror point is dry, the ghost holds nothing and a particle can
     pass through the slope (paper-beach diverged so at its first backwash, docs/beach.md)."""
     moved = 0
-    nseg = seg.shape[0] - 1
     for i in range(first, n):
         if kind[i] != fluid_kind:
             continue
-        best = 1e300
-        sd = 0.0
-        s_best = -1
-        for s in range(nseg):
-            ax, az = seg[s, 0], seg[s, 1]
-            bx, bz = seg[s + 1, 0], seg[s + 1, 1]
-            abx, abz = bx - ax, bz - az
-            t = ((x[i] - ax) * abx + (z[i] - az) * abz) / (abx * abx + abz * abz)
-            if t < 0.0 or t > 1.0:
-                continue
-            qx, qz = ax + t * abx, az + t * abz
-            d2 = (x[i] - qx) ** 2 + (z[i] - qz) ** 2
-            if d2 < best:
-                best = d2
-                sd = (x[i] - qx) * seg_n[s, 0] + (z[i] - qz) * seg_n[s, 1]
-                s_best = s
+        s_best, sd = nearest_segment(x[i], z[i], seg, seg_n)
         if s_best < 0 or sd >= d_min:
             continue
         nx, nz = seg_n[s_best, 0], seg_n[s_best, 1]
