@@ -60,7 +60,7 @@ class _Strict(BaseModel):
 
 
 class WaveSpec(_Strict):
-    theory: Literal["stokes2", "airy"] = "stokes2"
+    theory: Literal["stokes2", "airy", "stream_function"] = "stokes2"
     height: PosFloat = 0.1
     period: PosFloat = 1.2
     ramp_periods: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 2.0

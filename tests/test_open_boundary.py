@@ -107,7 +107,7 @@ def test_open_zones_stay_full_with_refill(coarse_run):
     s = slice(P.ng, P.n)
     is_open = P.kind[s] == OPEN
     x = P.x[s]
-    from engine.waves.stokes import eta as eta_th
+    from engine.waves.theory import wave_eta as eta_th
 
     b = sim.boundary
     dx, L = sim.scene.dx, sim.scene.layout.length
@@ -122,7 +122,7 @@ def test_open_zones_stay_full_with_refill(coarse_run):
 def test_inflow_open_particles_carry_the_theory_pressure_and_the_outflow_extrapolates(coarse_run):
     # the default open_pressure `theory_inflow` (docs/method.md, "Open-particle pressure at the inflow")
     from engine.kernels.forces import OPEN
-    from engine.waves.stokes import pressure
+    from engine.waves.theory import wave_pressure as pressure
 
     spec, sim, res, m = coarse_run
     assert spec.numerics.open_pressure == "theory_inflow"
@@ -131,7 +131,7 @@ def test_inflow_open_particles_carry_the_theory_pressure_and_the_outflow_extrapo
     x, z, p, kind = P.x[s], P.z[s], P.p[s], P.kind[s]
     th = np.array([pressure(xi, zi, sim.t, *b.wave, sim.rho0, sim.gravity) for xi, zi in zip(x, z)])
     # below the surface (an open particle above the water, with no fluid around its node, keeps its P)
-    from engine.waves.stokes import eta
+    from engine.waves.theory import wave_eta as eta
 
     wet = z < np.array([eta(xi, sim.t, *b.wave) for xi in x]) - sim.scene.dx
     inflow = (kind == OPEN) & (x < 0) & wet

@@ -11,7 +11,8 @@ import math
 import numpy as np
 
 from engine.case import CaseSpec, layout
-from engine.waves.stokes import eta_series, group_velocity, theory_order, wavenumber
+from engine.waves.stokes import group_velocity
+from engine.waves.theory import wave_eta_series, wave_tuple
 from validation import metrics
 
 METRIC_KEYS = ("mae_a", "mae_p", "n_extrema", "reflection_coefficient", "wave_height_m",
@@ -23,12 +24,9 @@ def reference_series(spec: CaseSpec, times: np.ndarray) -> np.ndarray:
     ref = np.zeros((times.size, len(spec.gauges)))
     if spec.scene == "still_water":
         return ref
-    w = spec.wave
-    k = wavenumber(w.period, spec.water_depth)
-    order = theory_order(w.theory)
+    wave = wave_tuple(spec.wave, spec.water_depth)
     for g, gauge in enumerate(spec.gauges):
-        ref[:, g] = eta_series(gauge.x, times.astype(np.float64), w.height, w.period, spec.water_depth,
-                               k, order, w.ramp_periods * w.period)
+        ref[:, g] = wave_eta_series(gauge.x, times.astype(np.float64), *wave)
     return ref
 
 
@@ -116,7 +114,7 @@ def reflection(spec: CaseSpec, times: np.ndarray, eta: np.ndarray) -> dict:
         return {"reflection_coefficient": None, "reflection_coefficient_reason": "no reflection gauge pair (kr_a, kr_b)"}
     ia, ib = names.index("kr_a"), names.index("kr_b")
     xa, xb = spec.gauges[ia].x, spec.gauges[ib].x
-    k = wavenumber(spec.wave.period, spec.water_depth)
+    k = wave_tuple(spec.wave, spec.water_depth)[3]  # the theory's own k (the stream function's is not linear)
     win = analysis_window(spec, xb)
     win = (win[0], min(win[1], float(times[-1]) if times.size else 0.0))
     if win[1] - win[0] < 2 * spec.wave.period:

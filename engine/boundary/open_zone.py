@@ -14,8 +14,8 @@ from numba import njit, prange
 
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.kernels.mls import quadratic_mls2
-from engine.waves.stokes import pressure as p_theory
-from engine.waves.stokes import u_velocity
+from engine.waves.theory import wave_pressure as p_theory
+from engine.waves.theory import wave_u
 
 
 @njit(cache=True)
@@ -117,7 +117,7 @@ def _node_pressure(mode, p_old, dt, c_w, ui, wi, p_n, gx, gz, order_used, rx, rz
 @njit(parallel=True, cache=True)
 def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_node, order_used, node_x, node_z,
                        t, dt, c_w, rho0, c0, gravity, pressure_mode,
-                       height, period, depth, k, order, t_ramp, x_mid=0.0, u_in=0.0, u_out=0.0,
+                       height, period, depth, k, order, t_ramp, coeffs, x_mid=0.0, u_in=0.0, u_out=0.0,
                        z_bottom_row=-math.inf):
     """u from theory, plus a uniform current (u_in at x < x_mid, u_out beyond: the mean-level control
     of engine.boundary.level_control); w from the node; rho from the equation of state; P by
@@ -126,7 +126,7 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
     mode 1: first-order extrapolation from the node, P = P_node + grad P_node . (r - r_node)
             (Tafuni et al. 2018): it was stable where mode 0 drifted (docs/validation.md);
     mode 2: Orlanski for a particle that moves with (u, w): dP/dt = -(C_w - u) dP/dx + w dP/dz;
-    mode 3: the theory's pressure (engine.waves.stokes.pressure) at the particle;
+    mode 3: the theory's pressure (engine.waves.theory.wave_pressure) at the particle;
     mode 4: the theory's at the inflow (x < x_mid), mode 1 at the outflow: the default (`theory_inflow`);
             extrapolated at the inflow, a pressure hole grew at the floor corner (one-sided node fits
             there) until the floor ghosts, which mirror into the open zone, no longer held the fluid
@@ -135,12 +135,12 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
     inv_c2 = 1.0 / (c0 * c0)
     for q in prange(idx.shape[0]):
         i = idx[q]
-        ut = u_velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
+        ut = wave_u(x[i], z[i], t, height, period, depth, k, order, t_ramp, coeffs)
         u[i] = ut + (u_in if x[i] < x_mid else u_out)
         # the theory's pressure needs no node (it is 0 above the theoretical surface)
         theory_p = pressure_mode == 3 or (pressure_mode == 4 and x[i] < x_mid)
         if theory_p:
-            p[i] = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, rho0, gravity)
+            p[i] = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
         if order_used[q] >= 0:
             w[i] = w_node[q]
             # The floor does not act on open particles (they feel no forces), and the node's one-sided

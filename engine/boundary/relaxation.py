@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit, prange
 
 from engine.kernels.forces import FLUID
-from engine.waves.stokes import u_velocity
+from engine.waves.theory import wave_u
 
 _E1 = math.e - 1.0
 
@@ -41,7 +41,7 @@ def zone_members(first, n, kind, x, x_edge, length, direction, out):
 
 @njit(parallel=True, cache=True)
 def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
-                   height, period, depth, k, order, t_ramp, beta, wall_taper, power, u_offset=0.0):
+                   height, period, depth, k, order, t_ramp, coeffs, beta, wall_taper, power, u_offset=0.0):
     for q in prange(idx.shape[0]):
         i = idx[q]
         chi = direction * (x_edge - x[i]) / length
@@ -50,7 +50,7 @@ def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
             a = a**power
         ut = 0.0
         if wave_target:
-            ut = u_velocity(x[i], z[i], t, height, period, depth, k, order, t_ramp)
+            ut = wave_u(x[i], z[i], t, height, period, depth, k, order, t_ramp, coeffs)
             if wall_taper > 0.0:
                 ut *= min((1.0 - chi) * length / wall_taper, 1.0)
             ut += u_offset
@@ -59,12 +59,13 @@ def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
 
 @njit(cache=True)
 def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_target,
-               height, period, depth, k, order, t_ramp, beta, wall_taper, power=1.0, scratch=None,
+               height, period, depth, k, order, t_ramp, coeffs, beta, wall_taper, power=1.0, scratch=None,
                u_offset=0.0):
     """Blend u of fluid particles with 0 < chi <= 1, chi = direction * (x_edge - x) / length.
 
     direction = +1 for R1 (the zone lies at x < x_edge), -1 for R2 (x > x_edge).
     wave_target: 1 blends towards the incident wave, 0 towards still water.
+    height .. coeffs: the wave (engine.waves.theory.wave_tuple).
     wall_taper > 0: a wall stands at the zone's outer end (relaxation_only); the target
     velocity is tapered linearly to zero over that distance from it, or it would drive
     particles through the wall.
@@ -80,4 +81,4 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
         scratch = np.empty(n, dtype=np.int64)
     cnt = zone_members(first, n, kind, x, x_edge, length, direction, scratch)
     _relax_members(scratch[:cnt], x, z, u, t, x_edge, length, direction, wave_target,
-                   height, period, depth, k, order, t_ramp, beta, wall_taper, power, u_offset)
+                   height, period, depth, k, order, t_ramp, coeffs, beta, wall_taper, power, u_offset)

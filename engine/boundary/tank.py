@@ -22,8 +22,9 @@ from engine.boundary.level_control import LevelControl
 from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.neighbors import NeighborList
-from engine.waves.stokes import eta as eta_theory
-from engine.waves.stokes import mass_transport_velocity, ramp, stokes_volume_flux, theory_order, wavenumber
+from engine.waves.stokes import mass_transport_velocity, ramp, stokes_volume_flux
+from engine.waves.theory import wave_eta as eta_theory
+from engine.waves.theory import wave_tuple
 
 BETA = 3.5
 REFILL_BLOCK = 0.9  # the refill: a site is free when no particle lies within this many dx0
@@ -39,8 +40,9 @@ class WaveBoundary:
         self.lay = lay
         w = spec.wave
         self.d = spec.water_depth
-        self.k = wavenumber(w.period, self.d)
-        self.wave = (w.height, w.period, self.d, self.k, theory_order(w.theory), w.ramp_periods * w.period)
+        # (H, T, d, k, order, t_ramp, coeffs): k is the theory's own (the stream function's is not the linear one)
+        self.wave = wave_tuple(w, self.d, sim.gravity)
+        self.k = self.wave[3]
         self.dx = sim.scene.dx
         self.width = 4 * self.dx
         self.c_w = math.sqrt(sim.gravity * self.d)

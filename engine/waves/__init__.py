@@ -1,4 +1,5 @@
-"""Wave theory for the wave tank (linear and second-order Stokes)."""
+"""Wave theory for the wave tank: linear and second-order Stokes (stokes), the stream function
+(stream), and one interface to all three for the compiled kernels (theory)."""
 
 from .stokes import (
     G,

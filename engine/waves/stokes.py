@@ -152,23 +152,31 @@ def mass_transport_velocity(height, period, depth, g=G):
     return -stokes_volume_flux(height, period, depth, g) / float(depth)
 
 
+STREAM_ORDER = 9
+"""The order code of the stream-function theory (engine.waves.stream; kernels in engine.waves.theory)."""
+
 _THEORY_ORDER = {"airy": 1, "linear": 1, "stokes1": 1, "1": 1,
-                 "stokes2": 2, "stokes": 2, "stokes-2": 2, "stokes_2": 2, "2": 2}
+                 "stokes2": 2, "stokes": 2, "stokes-2": 2, "stokes_2": 2, "2": 2,
+                 "stream_function": STREAM_ORDER, "stream": STREAM_ORDER}
 
 
 def theory_order(theory):
-    """Map a theory name ('airy'/'linear' or 'stokes2') or an int (1, 2) to its order."""
+    """Map a theory name ('airy'/'linear', 'stokes2', 'stream_function') or an int (1, 2) to its order
+    code (STREAM_ORDER for the stream-function theory)."""
     if isinstance(theory, (int, np.integer)) and not isinstance(theory, bool):
         key = str(int(theory))
     else:
         key = str(theory).strip().lower()
     if key not in _THEORY_ORDER:
-        raise ValueError(f"unknown wave theory {theory!r}; use 'airy' (order 1) or 'stokes2' (order 2)")
+        raise ValueError(f"unknown wave theory {theory!r}; use 'airy' (order 1), 'stokes2' (order 2) "
+                         "or 'stream_function'")
     return _THEORY_ORDER[key]
 
 
 def check_wave(height, period, depth, theory="stokes2", allow_outside_validity=False, g=G):
     """Check a regular wave against breaking and validity limits.
+
+    The stream-function theory has no Ursell limit: its check is that its solution converges.
 
     Raises ValueError for non-positive inputs, for waves past McCowan's
     limit H/d > 0.78 or past Miche's limit H/L > 0.142 tanh(kd) (these break
@@ -181,7 +189,7 @@ def check_wave(height, period, depth, theory="stokes2", allow_outside_validity=F
     _require_positive(height=height, period=period, depth=depth)
     order = theory_order(theory)
     H, T, d = float(height), float(period), float(depth)
-    name = "Airy (linear)" if order == 1 else "second-order Stokes"
+    name = {1: "Airy (linear)", 2: "second-order Stokes"}.get(order, "stream-function")
     warnings = []
     if H / d > MCCOWAN_LIMIT:
         raise ValueError(
@@ -194,6 +202,12 @@ def check_wave(height, period, depth, theory="stokes2", allow_outside_validity=F
         raise ValueError(
             f"wave breaks: steepness H/L = {H / L:.4f} exceeds Miche's limit "
             f"0.142 tanh(kd) = {steep_max:.4f} (H_max = {steep_max * L:.4f} m)")
+    if order == STREAM_ORDER:
+        # fully nonlinear up to breaking: the check is that Newton's method converged
+        from .stream import solve
+
+        solve(H, T, d, g)
+        return warnings
     u = H * L * L / d ** 3
     if u > URSELL_LIMIT:
         msg = (f"Ursell number H L^2/d^3 = {u:.2f} exceeds {URSELL_LIMIT:.1f} (8 pi^2/3), "
