@@ -51,9 +51,11 @@ def _solve_cached(height: float, period: float, depth: float, g: float, n: int) 
         eta = v[4:5 + n]
         b = v[5 + n:]
         y = depth + eta
-        den = np.cosh(j * k * depth)
-        ch = np.cosh(np.outer(y, j) * k) / den
-        sh = np.sinh(np.outer(y, j) * k) / den
+        # cosh(j k Y) / cosh(j k d) and sinh(...) / cosh(j k d) without overflow in deep water
+        jk = j * k
+        e = np.exp(np.outer(eta, jk)) / (1.0 + np.exp(-2.0 * jk * depth))
+        qq = np.exp(-2.0 * np.outer(y, jk))
+        ch, sh = e * (1.0 + qq), e * (1.0 - qq)
         psi = -c * y + (sh * cs) @ b
         um = -c + (ch * cs) @ (j * k * b)
         wm = (sh * sn) @ (j * k * b)
