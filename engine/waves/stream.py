@@ -65,24 +65,28 @@ def _solve_cached(height: float, period: float, depth: float, g: float, n: int) 
     a = 0.5 * height
     v = np.concatenate([[k0, c0, c0 * depth, 0.5 * c0 * c0], np.zeros(n + 1), np.zeros(n)])
     steps = max(2, int(math.ceil(8.0 * height * k0)))  # more steps for steeper waves
-    for s in range(1, steps + 1):
-        h_s = height * s / steps
-        if s == 1:  # the linear wave of the first step's height
-            v[4:5 + n] = 0.5 * h_s * np.cos(m * math.pi / n)
-            v[5 + n] = 0.5 * h_s * c0 / math.tanh(k0 * depth)
-        for _ in range(40):
-            f = residual(v, h_s)
-            jac = np.empty((f.size, v.size))
-            for i in range(v.size):
-                dv = 1e-7 * max(1.0, abs(v[i]))
-                vp = v.copy()
-                vp[i] += dv
-                jac[:, i] = (residual(vp, h_s) - f) / dv
-            dvec = np.linalg.solve(jac, -f)
-            v = v + dvec
-            if np.abs(dvec).max() < 1e-14 * max(1.0, a):
-                break
-    res = float(np.abs(residual(v, height)).max())
+    with np.errstate(all="ignore"):  # a diverging iteration ends in the residual test below
+        try:
+            for s in range(1, steps + 1):
+                h_s = height * s / steps
+                if s == 1:  # the linear wave of the first step's height
+                    v[4:5 + n] = 0.5 * h_s * np.cos(m * math.pi / n)
+                    v[5 + n] = 0.5 * h_s * c0 / math.tanh(k0 * depth)
+                for _ in range(40):
+                    f = residual(v, h_s)
+                    jac = np.empty((f.size, v.size))
+                    for i in range(v.size):
+                        dv = 1e-7 * max(1.0, abs(v[i]))
+                        vp = v.copy()
+                        vp[i] += dv
+                        jac[:, i] = (residual(vp, h_s) - f) / dv
+                    dvec = np.linalg.solve(jac, -f)
+                    v = v + dvec
+                    if not np.all(np.isfinite(v)) or np.abs(dvec).max() < 1e-14 * max(1.0, a):
+                        break
+            res = float(np.abs(residual(v, height)).max())
+        except np.linalg.LinAlgError:
+            res = math.inf
     if not (res < 1e-9 * max(1.0, g * height)):
         raise ValueError(f"the stream-function solution did not converge (residual {res:.2e}); "
                          "the wave is too close to breaking for this theory")
