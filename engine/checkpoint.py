@@ -24,6 +24,8 @@ Schedules: the sampler's and each observer's next time are restored by name. An 
 land on its times, so a state saved with an observer the fresh simulation lacks would not resume exactly:
 `load_state` refuses it (ValueError). Checkpointers (`Checkpointer`, `Simulation.add_checkpointer`) never
 shorten a step and are realigned to the first multiple of their interval after the state's time.
+What observers collect outside the engine travels as records (`Simulation.add_record`: `record.<name>.<key>`);
+a state without a record the fresh simulation registers is refused.
 """
 
 from __future__ import annotations
@@ -121,6 +123,11 @@ def state_dict(sim) -> dict:
     st["observers"] = np.array(sorted(sim.observers), dtype=str)
     for name, (sched, _) in sim.observers.items():
         st[f"observer.{name}.next_time"] = float(sched.next_time)
+    records = getattr(sim, "records", {})
+    st["records"] = np.array(sorted(records), dtype=str)
+    for name, (get_state, _) in records.items():
+        for key, v in get_state().items():
+            st[f"record.{name}.{key}"] = v
     st["timings"] = np.array(sorted(sim.timings), dtype=str)
     for name, v in sim.timings.items():
         st[f"timing.{name}"] = float(v)
@@ -199,6 +206,11 @@ def check_compatible(sim, state: dict) -> None:
     if missing:
         raise ValueError(f"checkpoint was taken with observer(s) {sorted(missing)} that this simulation lacks; "
                          "their schedules shortened steps, so it would not resume exactly")
+    saved_records = {str(x) for x in np.atleast_1d(state["records"])} if np.size(state.get("records", ())) else set()
+    lacking = set(getattr(sim, "records", {})) - saved_records
+    if lacking:
+        raise ValueError(f"checkpoint lacks the record(s) {sorted(lacking)} of this simulation's observers; "
+                         "what they collected before the checkpoint would be lost")
 
 
 def load_state(sim, state: dict) -> None:
@@ -284,6 +296,9 @@ def load_state(sim, state: dict) -> None:
         if key in state:
             sim.timings[name] = float(_scalar(state[key]))
     sim.physics_guard.load_state({k[len("guard."):]: v for k, v in state.items() if k.startswith("guard.")})
+    for name, (_, set_state) in getattr(sim, "records", {}).items():
+        pre = f"record.{name}."
+        set_state({k[len(pre):]: v for k, v in state.items() if k.startswith(pre)})
     b = sim.boundary
     if b is not None:
         for name in BOUNDARY_COUNTERS:

@@ -209,6 +209,7 @@ class Simulation:
             self.lost_allowed = int(0.001 * (self.n_initial - self.P.ng)) if spec.scene == "beach" else 0
         self.observers: dict[str, tuple[TimeInterval, Callable[["Simulation"], None]]] = {}
         self.checkpointers: dict = {}  # name -> engine.checkpoint.Checkpointer (never shortens a step)
+        self.records: dict = {}  # name -> (get_state, set_state) of observers' records (add_record)
         self.physics_guard = PhysicsGuard(self)  # water level and kinetic energy, after each sample
         # run totals on the instance, so that a checkpoint (engine.checkpoint) carries them
         self.dt_sum = 0.0
@@ -218,6 +219,11 @@ class Simulation:
     def add_observer(self, name: str, interval_s: float, fn: Callable[["Simulation"], None]) -> None:
         """Call fn(sim) every interval_s simulated seconds (from t = 0); fn reads, never writes, state."""
         self.observers[name] = (TimeInterval(interval_s), fn)
+
+    def add_record(self, name: str, get_state: Callable[[], dict], set_state: Callable[[dict], None]) -> None:
+        """Register what observers collect outside the engine (e.g. a beach run's run-up series) so that a
+        checkpoint carries it: get_state() returns arrays and scalars, set_state(d) restores them."""
+        self.records[name] = (get_state, set_state)
 
     def add_checkpointer(self, interval_s: float, fn: Callable[["Simulation"], None], name: str = "checkpoint") -> None:
         """Call fn(sim) at the first step end past each multiple of interval_s; unlike an observer it

@@ -196,3 +196,49 @@ def test_run_case_resumes_after_sigkill(tmp_path):
     for key in ("steps", "particles", "dt_mean", "water_level_drift_m"):
         assert resumed[key] == pytest.approx(plain[key], rel=1e-9, abs=1e-12), key
     json.loads((killed / "summary.json").read_text())
+
+
+def _slope_tank_with_beach_observers(spec):
+    from workflows.beach_observers import attach_beach_observers
+
+    sim = Simulation(spec)
+    rec = attach_beach_observers(sim, spec, snapshots=False)
+    return sim, rec
+
+
+def test_beach_records_travel_in_the_checkpoint(tmp_path):
+    """A beach run's run-up series and noise samples (outside the engine) resume with the particles: the
+    resumed run's records equal the uninterrupted run's, and a once-only observer does not act twice."""
+    from validation.beach import noise_times
+
+    spec = builtin_spec("still-water", {"beach": {"slope": 1 / 6, "toe_distance": 0.5}, "duration": 1.0,
+                                        "resolution": {"dx": 0.025}, "gauges": [{"name": "flat", "x": 0.25}],
+                                        "probes": []})
+    assert noise_times(spec) == pytest.approx([0.75, 1.0])
+    sim, rec = _slope_tank_with_beach_observers(spec)
+    saved: dict = {}
+    sim.add_checkpointer(0.8, lambda s: saved.setdefault("state", state_dict(s)))
+    full = sim.run()
+    assert full.status == "completed", full.reason
+    state = saved["state"]
+    assert len(rec.noise) == 2
+    assert len(json.loads(str(state["record.beach.noise_json"]))) == 1  # the first sample was taken before 0.8 s
+    path = tmp_path / "checkpoint.npz"
+    checkpoints.write_checkpoint(path, state)
+    sim2, rec2 = _slope_tank_with_beach_observers(spec)
+    load_state(sim2, checkpoints.read_checkpoint(path))
+    assert 0.8 <= sim2.t < 0.81 and len(rec2.runup_t) > 40 and rec2.done == {"beach_noise_0"}
+    resumed = sim2.run()
+    _assert_same_series(full, resumed)
+    a, b = rec.arrays(), rec2.arrays()
+    for k in a:
+        assert np.allclose(a[k], b[k], equal_nan=True, **TOL), k
+    assert rec2.noise == rec.noise  # restored, and not taken a second time
+    # a simulation with the beach record refuses a checkpoint taken without it
+    bare = Simulation(spec)
+    plain_state = state_dict(bare)
+    sim3, _ = _slope_tank_with_beach_observers(spec)
+    for name, (sched, _) in sim3.observers.items():
+        plain_state[f"observer.{name}.next_time"] = sched.next_time
+    with pytest.raises(ValueError, match="record"):
+        check_compatible(sim3, plain_state)

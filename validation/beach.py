@@ -35,6 +35,7 @@ Definitions (docs/beach.md has the reasoning):
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 
@@ -69,6 +70,7 @@ class BeachRecord:
     noise: list = field(default_factory=list)  # dicts from pressure_noise(), with "t"
     figure_snapshots: list = field(default_factory=list)  # Snapshot objects for the picture
     files: list = field(default_factory=list)  # paths written during the run (VTK)
+    done: set = field(default_factory=set)  # names of the once-only observers that have acted
 
     def add_runup(self, t: float, sample) -> None:
         self.runup_t.append(float(t))
@@ -79,10 +81,26 @@ class BeachRecord:
         self.min_normal_distance.append(sample.min_normal_distance)
         self.n_below.append(sample.n_below)
 
+    SERIES = ("runup_t", "runup_z", "runup_x", "runup_particle_z", "runup_particle_x",
+              "min_normal_distance", "n_below")
+
     def arrays(self) -> dict[str, np.ndarray]:
-        keys = ("runup_t", "runup_z", "runup_x", "runup_particle_z", "runup_particle_x",
-                "min_normal_distance", "n_below")
-        return {k: np.asarray(getattr(self, k), dtype=np.float64) for k in keys}
+        return {k: np.asarray(getattr(self, k), dtype=np.float64) for k in self.SERIES}
+
+    def state(self) -> dict:
+        """The record as arrays, for a checkpoint (Simulation.add_record); picture snapshots and
+        files are not included (a run that keeps them does not checkpoint)."""
+        st = dict(self.arrays())
+        st["noise_json"] = np.array(json.dumps(self.noise))
+        st["done"] = np.array(sorted(self.done), dtype=str)
+        return st
+
+    def load_state(self, st: dict) -> None:
+        for k in self.SERIES:
+            vals = np.asarray(st[k], dtype=np.float64).tolist()
+            setattr(self, k, [int(v) for v in vals] if k == "n_below" else vals)
+        self.noise = json.loads(str(np.asarray(st["noise_json"]).item()))
+        self.done = {str(x) for x in np.atleast_1d(st["done"])} if np.size(st["done"]) else set()
 
 
 # ------------------------------------------------------------------- timing

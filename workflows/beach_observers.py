@@ -44,15 +44,15 @@ def default_vtk_interval(spec: CaseSpec) -> float:
     return spec.wave.period / 2 if spec.scene != "still_water" else spec.duration / 10
 
 
-def _once(t_at: float, fn):
+def _once(name: str, t_at: float, fn, done: set):
     """An observer body for add_observer(name, t_at, ...): the schedule is due at 0, t_at, 2 t_at ...;
-    this acts only at the first due time at or after t_at (callers keep t_at > duration / 2)."""
-    state = {"done": False}
+    this acts only at the first due time at or after t_at (callers keep t_at > duration / 2). `done`
+    (the record's) holds the names that have acted, so a resumed run does not act twice."""
 
     def run(sim) -> None:
-        if state["done"] or sim.t < t_at - 1e-9 * max(t_at, 1.0):
+        if name in done or sim.t < t_at - 1e-9 * max(t_at, 1.0):
             return
-        state["done"] = True
+        done.add(name)
         fn(sim)
 
     return run
@@ -80,7 +80,7 @@ def attach_beach_observers(sim, spec: CaseSpec, *, snapshots: bool = False, out_
         rec.noise.append(pressure_noise(snap, band, s.scene.dx, H, rho0=s.rho0, g=s.gravity, spec=spec))
 
     for k, t_k in enumerate(noise_times(spec)):
-        sim.add_observer(f"beach_noise_{k}", t_k, _once(t_k, noise))
+        sim.add_observer(f"beach_noise_{k}", t_k, _once(f"beach_noise_{k}", t_k, noise, rec.done))
 
     if snapshots:
         if out_dir is None:
@@ -105,7 +105,9 @@ def attach_beach_observers(sim, spec: CaseSpec, *, snapshots: bool = False, out_
             raise ValueError(f"vtk_interval_s must be a positive number of seconds, got {interval!r}")
         sim.add_observer("beach_vtk", interval, vtk)
         for k, t_k in enumerate(figure_times(spec)):
-            sim.add_observer(f"beach_figure_{k}", t_k, _once(t_k, figure))
+            sim.add_observer(f"beach_figure_{k}", t_k, _once(f"beach_figure_{k}", t_k, figure, rec.done))
+    if not snapshots:  # what the run-up and noise observers collect travels in checkpoints
+        sim.add_record("beach", rec.state, rec.load_state)
     sim.beach_record = rec
     return rec
 

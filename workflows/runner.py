@@ -75,9 +75,10 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     """Run one case and write its three files into out_dir (created); returns the summary dict.
 
     checkpoint_every_s: write the particle state to <checkpoint_dir>/checkpoint.npz (default: out_dir) every
-    so many simulated seconds (workflows.checkpoints); resume: continue from a checkpoint found there. Runs with
-    observers (beach observers, snapshots), whose records live outside the engine state, neither resume nor
-    write checkpoints: they always start from t = 0. The checkpoint is removed once the run's files are written
+    so many simulated seconds (workflows.checkpoints); resume: continue from a checkpoint found there. A beach
+    run's run-up and noise records travel in the checkpoint (Simulation.add_record); runs with snapshots (VTK
+    files and picture snapshots outside the engine state) neither resume nor write checkpoints: they always
+    start from t = 0. The checkpoint is removed once the run's files are written
     (kept when the run is cancelled).
     """
     out = Path(out_dir)
@@ -92,8 +93,10 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
 
         beach_rec = attach_beach_observers(sim, spec, snapshots=snapshots, out_dir=out / "snapshots")
     ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else out
-    resumed_from = checkpoints.resume(sim, ckpt_dir) if resume and not sim.observers else None
-    ckpt = checkpoints.attach(sim, ckpt_dir, checkpoint_every_s) if checkpoint_every_s and not sim.observers else None
+    # observers whose records travel in a checkpoint (the beach's run-up and noise) allow one; snapshots do not
+    resumable = not snapshots and (not sim.observers or "beach" in sim.records)
+    resumed_from = checkpoints.resume(sim, ckpt_dir) if resume and resumable else None
+    ckpt = checkpoints.attach(sim, ckpt_dir, checkpoint_every_s) if checkpoint_every_s and resumable else None
     setup_s = time.perf_counter() - wall0
     res = sim.run()
     metrics = analyse(spec, res.times, res.eta, res.mass)
