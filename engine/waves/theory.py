@@ -121,11 +121,3 @@ def wave_eta_series(x, t_arr, height, period, depth, k, order, t_ramp, coeffs):
         out[i] = wave_eta(x, t_arr[i], height, period, depth, k, order, t_ramp, coeffs)
     return out
 
-
-@njit(cache=True)
-def wave_eta_array(x_arr, t, height, period, depth, k, order, t_ramp, coeffs):
-    """eta at each x of x_arr (m) at one time t (s)."""
-    out = np.empty(x_arr.shape[0], dtype=np.float64)
-    for i in range(x_arr.shape[0]):
-        out[i] = wave_eta(x_arr[i], t, height, period, depth, k, order, t_ramp, coeffs)
-    return out
