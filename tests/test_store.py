@@ -128,6 +128,23 @@ def test_second_run_of_the_same_spec_recomputes_nothing(tmp_path, monkeypatch):
     assert list(store.tmp_root.iterdir()) == []
 
 
+def test_a_progress_write_cut_off_by_a_kill_is_cleared_when_the_run_ends(tmp_path, monkeypatch):
+    """SIGKILL during write_atomic_bytes leaves .<key>.progress.json.<random>.tmp in tmp/ (the kill lands
+    between mkstemp and the rename). The next attempt of that run clears it; another run's is left alone."""
+    monkeypatch.setattr(workflows.runner, "run_case", _fake_runner([]))
+    store = Store(tmp_path)
+    spec = tiny_spec()
+    key = store.key(spec)
+    store.tmp_root.mkdir(parents=True)
+    mine = store.tmp_root / f".{key}.progress.json.k1ll3d.tmp"
+    other = store.tmp_root / ".0123456789abcdef.progress.json.k1ll3d.tmp"
+    for p in (mine, other):
+        p.write_bytes(b'{"key": "half')
+    store.run(spec)
+    assert store.has(key)
+    assert sorted(p.name for p in store.tmp_root.iterdir()) == [other.name]
+
+
 def test_cancelled_run_is_not_stored(tmp_path, monkeypatch):
     monkeypatch.setattr(workflows.runner, "run_case", _fake_runner([], status="cancelled"))
     store = Store(tmp_path)

@@ -119,7 +119,11 @@ def test_a_killed_worker_is_replaced_and_the_study_completes(client, tmp_path):
     # the retry resumed from the killed attempt's checkpoint, and the checkpoint is gone once stored
     assert summary["checkpoints"]["resumed_from_t"] == pytest.approx(t_killed, rel=1e-12)
     assert not store.checkpoint_dir(key).exists()
-    (left,) = store.tmp_root.iterdir()  # only the killed attempt's work directory (sweep_tmp's to clear)
+    # only the killed attempt's work directory is left (sweep_tmp's to clear), not a progress file or a
+    # half-written copy of one
+    entries = sorted(p.name for p in store.tmp_root.iterdir())
+    assert len(entries) == 1, entries
+    left = store.tmp_root / entries[0]
     assert left.name.startswith(f"{key}-") and not (left / "summary.json").exists()
     # ... and its gauges are those of an uninterrupted run
     plain = _uninterrupted(runs[0][1], tmp_path / "plain")

@@ -164,6 +164,14 @@ class Store:
 
         return update
 
+    def _clear_progress(self, key: str) -> None:
+        """Remove run `key`'s progress file and any half-written copy of it (write_atomic_bytes's
+        .<name>.*.tmp, which stays behind when a worker is killed while it writes progress)."""
+        path = self.progress_path(key)
+        path.unlink(missing_ok=True)
+        for stray in self.tmp_root.glob(f".{path.name}.*.tmp"):
+            stray.unlink(missing_ok=True)
+
     # ---------------------------------------------------------- checkpoints
     def checkpoint_dir(self, key: str) -> Path:
         """Where every attempt of run `key` checkpoints (and resumes from): tmp/<key>.checkpoint/."""
@@ -220,7 +228,7 @@ class Store:
             return key, committed
         finally:
             shutil.rmtree(work, ignore_errors=True)
-            self.progress_path(key).unlink(missing_ok=True)
+            self._clear_progress(key)
 
     def _commit(self, key: str, work: Path, summary: dict) -> dict:
         """Rename a finished work directory into runs/<key>; another writer's whole run wins a race."""
