@@ -210,15 +210,26 @@ class Simulation:
         self.observers: dict[str, tuple[TimeInterval, Callable[["Simulation"], None]]] = {}
         self.checkpointers: dict = {}  # name -> engine.checkpoint.Checkpointer (never shortens a step)
         self.records: dict = {}  # name -> (get_state, set_state) of observers' records (add_record)
+        self.observer_records: dict[str, str | None] = {}  # observer name -> the record keeping its data
         self.physics_guard = PhysicsGuard(self)  # water level and kinetic energy, after each sample
         # run totals on the instance, so that a checkpoint (engine.checkpoint) carries them
         self.dt_sum = 0.0
         self.n_sum = 0.0
         self.wall_before_s = 0.0  # compute time of earlier sessions of a resumed run
 
-    def add_observer(self, name: str, interval_s: float, fn: Callable[["Simulation"], None]) -> None:
-        """Call fn(sim) every interval_s simulated seconds (from t = 0); fn reads, never writes, state."""
+    def add_observer(self, name: str, interval_s: float, fn: Callable[["Simulation"], None],
+                     record: str | None = None) -> None:
+        """Call fn(sim) every interval_s simulated seconds (from t = 0); fn reads, never writes, state.
+
+        record: the name of the record (add_record) that keeps what fn collects, if one does; a run
+        whose observers all keep their data in registered records can resume from a checkpoint."""
         self.observers[name] = (TimeInterval(interval_s), fn)
+        self.observer_records[name] = record
+
+    @property
+    def resumable(self) -> bool:
+        """Whether a checkpoint holds all this run collects: every observer's data is a registered record."""
+        return all(r is not None and r in self.records for r in self.observer_records.values())
 
     def add_record(self, name: str, get_state: Callable[[], dict], set_state: Callable[[dict], None]) -> None:
         """Register what observers collect outside the engine (e.g. a beach run's run-up series) so that a

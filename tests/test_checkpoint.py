@@ -110,6 +110,18 @@ def test_load_state_refuses_another_case_or_a_missing_observer():
         check_compatible(sim, truncated)
 
 
+def test_a_run_is_resumable_only_when_every_observer_keeps_its_data_in_a_record():
+    spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.1})
+    sim = Simulation(spec)
+    assert sim.resumable  # nothing is collected outside the engine
+    sim.add_observer("series", 0.05, lambda s: None, record="series")
+    assert not sim.resumable  # its record is not registered
+    sim.add_record("series", lambda: {}, lambda d: None)
+    assert sim.resumable
+    sim.add_observer("files", 0.05, lambda s: None)  # writes files no checkpoint holds
+    assert not sim.resumable
+
+
 def test_checkpoint_write_is_atomic_and_a_failed_write_keeps_the_previous(tmp_path, monkeypatch):
     path = tmp_path / "checkpoint.npz"
     checkpoints.write_checkpoint(path, {"t": 1.0, "a": np.arange(5)})

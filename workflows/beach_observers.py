@@ -73,14 +73,15 @@ def attach_beach_observers(sim, spec: CaseSpec, *, snapshots: bool = False, out_
     H = spec.wave.height
     if lay.toe_x is not None:
         geom = slope_geometry(lay)
-        sim.add_observer("beach_runup", runup_interval_s, lambda s: rec.add_runup(s.t, runup_of(s, geom)))
+        sim.add_observer("beach_runup", runup_interval_s, lambda s: rec.add_runup(s.t, runup_of(s, geom)),
+                         record="beach")
 
     def noise(s) -> None:
         snap = take_snapshot(s.P, s.t)
         rec.noise.append(pressure_noise(snap, band, s.scene.dx, H, rho0=s.rho0, g=s.gravity, spec=spec))
 
     for k, t_k in enumerate(noise_times(spec)):
-        sim.add_observer(f"beach_noise_{k}", t_k, _once(f"beach_noise_{k}", t_k, noise, rec.done))
+        sim.add_observer(f"beach_noise_{k}", t_k, _once(f"beach_noise_{k}", t_k, noise, rec.done), record="beach")
 
     if snapshots:
         if out_dir is None:
@@ -106,7 +107,7 @@ def attach_beach_observers(sim, spec: CaseSpec, *, snapshots: bool = False, out_
         sim.add_observer("beach_vtk", interval, vtk)
         for k, t_k in enumerate(figure_times(spec)):
             sim.add_observer(f"beach_figure_{k}", t_k, _once(f"beach_figure_{k}", t_k, figure, rec.done))
-    if not snapshots:  # what the run-up and noise observers collect travels in checkpoints
+    if not snapshots:  # what the run-up and noise observers collect travels in checkpoints (VTK files do not)
         sim.add_record("beach", rec.state, rec.load_state)
     sim.beach_record = rec
     return rec

@@ -93,8 +93,9 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
 
         beach_rec = attach_beach_observers(sim, spec, snapshots=snapshots, out_dir=out / "snapshots")
     ckpt_dir = Path(checkpoint_dir) if checkpoint_dir is not None else out
-    # observers whose records travel in a checkpoint (the beach's run-up and noise) allow one; snapshots do not
-    resumable = not snapshots and (not sim.observers or "beach" in sim.records)
+    # a checkpoint must hold all the run collects: observers keeping their data in records (the beach's
+    # run-up and noise) allow one; snapshot files do not
+    resumable = sim.resumable
     resumed_from = checkpoints.resume(sim, ckpt_dir) if resume and resumable else None
     ckpt = checkpoints.attach(sim, ckpt_dir, checkpoint_every_s) if checkpoint_every_s and resumable else None
     setup_s = time.perf_counter() - wall0

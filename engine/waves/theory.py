@@ -18,6 +18,7 @@ STREAM = STREAM_ORDER
 """The order code of the stream-function theory (engine.waves.stream)."""
 
 NO_COEFFS = np.zeros(1)
+NO_COEFFS.setflags(write=False)  # read-only like stream.solve's coefficients: one compiled specialisation
 
 
 def wave_model(height: float, period: float, depth: float, theory, g: float = G) -> tuple[float, int, np.ndarray]:
