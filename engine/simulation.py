@@ -179,6 +179,7 @@ class Simulation:
         self.alpha, self.delta, self.cfl = num.alpha, num.delta, num.cfl
         self.dt_fixed = num.dt
         self.no_penetration = (spec.scene == "beach") if num.no_penetration is None else num.no_penetration
+        self.no_slip = num.wall_slip == "no_slip"
         self.wall_corrections = 0  # particle corrections of the no-penetration rule, run total
         self.particles_lost = 0  # particles deleted for leaving the domain box, run total
         self.nu = self.alpha * self.h * self.c0 / (2 * (2 + 2))
@@ -335,7 +336,7 @@ class Simulation:
         if sc.ng:
             update_ghosts(sc.ng, P.x, P.z, sc.xm, sc.zm, sc.nx, sc.nz, self.mlist.nbr, self.mlist.nnb,
                           P.x, P.z, P.u, P.w, P.rho, P.p, P.m, self.h, self.kernel, self.rho0, self.c0,
-                          self.gravity, False)
+                          self.gravity, self.no_slip)
         t1 = time.perf_counter()
         volumes(P.n, P.m, P.rho, P.vol)
         density_gradient(P.ng, P.n, self.bounds, P.x, P.z, P.rho, P.vol, self.nlist.nbr, self.nlist.nnb,

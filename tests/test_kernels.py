@@ -513,3 +513,28 @@ def test_ghost_fit_stays_within_the_range_of_its_particles(kernel):
     assert p[0] == pytest.approx(p[1:].min(), rel=1e-12)  # held at the film's lowest pressure
     assert u[0] == pytest.approx(u[1:].max(), rel=1e-12)
     assert -w[0] == pytest.approx(w[1:].min(), rel=1e-12)  # normal velocity mirrored
+
+
+@pytest.mark.parametrize("slip", ["free_slip", "no_slip"])
+def test_wall_slip_sets_the_ghosts_tangential_velocity(slip):
+    """A uniform flow along the floor: free-slip ghosts carry it (u_g = u_m - 2 (u_m.n) n), no-slip ghosts
+    its reverse (u_g = -u_m); the side walls reverse the normal component either way."""
+    spec = builtin_spec("still-water", {"water_depth": 0.2, "tank.length": 0.4, "resolution.dx": 0.02,
+                                        "duration": 0.01, "numerics.wall_slip": slip,
+                                        "gauges": [{"name": "g", "x": 0.2}], "probes": []})
+    sim = Simulation(spec)
+    P, sc = sim.P, sim.scene
+    U, W = 0.3, 0.1
+    P.u[P.ng:P.n] = U
+    P.w[P.ng:P.n] = W
+    sim.neighbor_search()
+    sim.evaluate()
+    ng = sc.ng
+    floor = (np.abs(sc.nz[:ng] - 1.0) < 1e-12) & (P.x[:ng] > 0.1) & (P.x[:ng] < 0.3)  # away from the corners
+    side = (np.abs(np.abs(sc.nx[:ng]) - 1.0) < 1e-12) & (P.z[:ng] > -0.15) & (P.z[:ng] < -0.05)
+    assert floor.sum() >= 10 and side.sum() >= 4
+    tangential = U if slip == "free_slip" else -U
+    np.testing.assert_allclose(P.u[:ng][floor], tangential, atol=1e-9)
+    np.testing.assert_allclose(P.w[:ng][floor], -W, atol=1e-9)
+    np.testing.assert_allclose(P.u[:ng][side], -U, atol=1e-9)
+    np.testing.assert_allclose(P.w[:ng][side], W if slip == "free_slip" else -W, atol=1e-9)
