@@ -180,6 +180,9 @@ class Simulation:
         self.dt_fixed = num.dt
         self.no_penetration = (spec.scene == "beach") if num.no_penetration is None else num.no_penetration
         self.no_slip = num.wall_slip == "no_slip"
+        # the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts); ghosts never move
+        self.visc_ug = np.zeros(max(sc.ng, 1))
+        self.visc_wg = np.zeros(max(sc.ng, 1))
         self.wall_corrections = 0  # particle corrections of the no-penetration rule, run total
         self.particles_lost = 0  # particles deleted for leaving the domain box, run total
         self.nu = self.alpha * self.h * self.c0 / (2 * (2 + 2))
@@ -336,7 +339,7 @@ class Simulation:
         if sc.ng:
             update_ghosts(sc.ng, P.x, P.z, sc.xm, sc.zm, sc.nx, sc.nz, self.mlist.nbr, self.mlist.nnb,
                           P.x, P.z, P.u, P.w, P.rho, P.p, P.m, self.h, self.kernel, self.rho0, self.c0,
-                          self.gravity, self.no_slip)
+                          self.gravity, self.no_slip, self.visc_ug, self.visc_wg)
         t1 = time.perf_counter()
         volumes(P.n, P.m, P.rho, P.vol)
         density_gradient(P.ng, P.n, self.bounds, P.x, P.z, P.rho, P.vol, self.nlist.nbr, self.nlist.nnb,
@@ -344,7 +347,8 @@ class Simulation:
         t2 = time.perf_counter()
         fluid_rates(P.ng, P.n, self.bounds, P.x, P.z, P.u, P.w, P.rho, P.p, P.vol, P.kind, P.gradx, P.gradz,
                     self.nlist.nbr, self.nlist.nnb, self.pair_f, self.rate_buf, self.h, self.c0, self.rho0,
-                    self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho)
+                    self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho,
+                    *((self.visc_ug, self.visc_wg) if self.no_slip else ()))
         t3 = time.perf_counter()
         self.timings["walls"] += t1 - t0
         self.timings["density_gradient"] += t2 - t1

@@ -518,7 +518,8 @@ def test_ghost_fit_stays_within_the_range_of_its_particles(kernel):
 @pytest.mark.parametrize("slip", ["free_slip", "no_slip"])
 def test_wall_slip_sets_the_ghosts_tangential_velocity(slip):
     """A uniform flow along the floor: free-slip ghosts carry it (u_g = u_m - 2 (u_m.n) n), no-slip ghosts
-    its reverse (u_g = -u_m); the side walls reverse the normal component either way."""
+    its reverse (u_g = -u_m) in the viscous term; the side walls reverse the normal component either way.
+    Continuity always sees the free-slip velocity."""
     spec = builtin_spec("still-water", {"water_depth": 0.2, "tank.length": 0.4, "resolution.dx": 0.02,
                                         "duration": 0.01, "numerics.wall_slip": slip,
                                         "gauges": [{"name": "g", "x": 0.2}], "probes": []})
@@ -533,8 +534,32 @@ def test_wall_slip_sets_the_ghosts_tangential_velocity(slip):
     floor = (np.abs(sc.nz[:ng] - 1.0) < 1e-12) & (P.x[:ng] > 0.1) & (P.x[:ng] < 0.3)  # away from the corners
     side = (np.abs(np.abs(sc.nx[:ng]) - 1.0) < 1e-12) & (P.z[:ng] > -0.15) & (P.z[:ng] < -0.05)
     assert floor.sum() >= 10 and side.sum() >= 4
-    tangential = U if slip == "free_slip" else -U
-    np.testing.assert_allclose(P.u[:ng][floor], tangential, atol=1e-9)
+    np.testing.assert_allclose(P.u[:ng][floor], U, atol=1e-9)  # free slip, for continuity
     np.testing.assert_allclose(P.w[:ng][floor], -W, atol=1e-9)
     np.testing.assert_allclose(P.u[:ng][side], -U, atol=1e-9)
-    np.testing.assert_allclose(P.w[:ng][side], W if slip == "free_slip" else -W, atol=1e-9)
+    np.testing.assert_allclose(P.w[:ng][side], W, atol=1e-9)
+    uv, wv = sim.visc_ug[:ng], sim.visc_wg[:ng]  # for the viscous term
+    np.testing.assert_allclose(uv[floor], U if slip == "free_slip" else -U, atol=1e-9)
+    np.testing.assert_allclose(wv[floor], -W, atol=1e-9)
+    np.testing.assert_allclose(uv[side], -U, atol=1e-9)
+    np.testing.assert_allclose(wv[side], W if slip == "free_slip" else -W, atol=1e-9)
+
+
+def test_a_no_slip_floor_drags_a_flow_along_it_without_compressing_it():
+    """The same uniform flow: a no-slip floor decelerates the fluid next to it (viscous term), a free-slip
+    floor does not; the density rate is the same for both (continuity sees the free-slip velocity)."""
+    rates = {}
+    for slip in ("free_slip", "no_slip"):
+        spec = builtin_spec("still-water", {"water_depth": 0.2, "tank.length": 0.4, "resolution.dx": 0.02,
+                                            "duration": 0.01, "numerics.wall_slip": slip, "numerics.alpha": 0.1,
+                                            "gauges": [{"name": "g", "x": 0.2}], "probes": []})
+        sim = Simulation(spec)
+        P = sim.P
+        P.u[P.ng:P.n] = 0.3
+        sim.neighbor_search()
+        sim.evaluate()
+        near = np.arange(P.ng, P.n)[(P.z[P.ng:P.n] < -0.17) & (P.x[P.ng:P.n] > 0.1) & (P.x[P.ng:P.n] < 0.3)]
+        assert near.size >= 5
+        rates[slip] = (P.ax[near].copy(), P.drho[near].copy())
+    assert np.all(rates["no_slip"][0] < rates["free_slip"][0] - 1e-3)
+    np.testing.assert_allclose(rates["no_slip"][1], rates["free_slip"][1], rtol=0, atol=1e-12)

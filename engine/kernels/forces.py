@@ -19,7 +19,7 @@ N_RATE_COMPONENTS = 6  # pressure x, z; viscous x, z; continuity; diffusion
 
 
 @njit(parallel=True, cache=True)
-def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf):
+def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf, uvg, wvg):
     eps = 0.01 * h * h
     for c in prange(bounds.size - 1):
         b = buf[c]
@@ -48,13 +48,18 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
                 r2 = dx * dx + dz * dz
                 udotr = (ui - u[j]) * dx + (wi - w[j]) * dz
                 psum = pi + p[j]
-                pij = udotr / (r2 + eps)
+                # the viscous term sees a ghost's viscous velocity (uvg, wvg: its no-slip velocity when
+                # walls are no-slip, else its free-slip u, w); continuity sees its free-slip u, w
                 if wall_i:
                     sgr = 2.0 * (gradx[j] * dx + gradz[j] * dz)
+                    vdotr = (uvg[i] - u[j]) * dx + (wvg[i] - w[j]) * dz
                 elif kind[j] == WALL:
                     sgr = 2.0 * (gxi * dx + gzi * dz)
+                    vdotr = (ui - uvg[j]) * dx + (wi - wvg[j]) * dz
                 else:
                     sgr = (gxi + gradx[j]) * dx + (gzi + gradz[j]) * dz
+                    vdotr = udotr
+                pij = vdotr / (r2 + eps)
                 drho2 = 2.0 * (rhoi - rho[j])
                 fj = f * vol[j]
                 fi = f * vi
@@ -104,7 +109,12 @@ def _rate_finish(first, n, kind, rho, buf, h, c0, rho0, alpha, delta, gravity, a
 
 
 def fluid_rates(first, n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, buf,
-                h, c0, rho0, alpha, delta, gravity, ax, az, drho):
-    """Rates of fluid particles [first, n) from the half list and pair_f of density_gradient."""
-    _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf)
+                h, c0, rho0, alpha, delta, gravity, ax, az, drho, uvg=None, wvg=None):
+    """Rates of fluid particles [first, n) from the half list and pair_f of density_gradient.
+
+    uvg, wvg: the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts), indexed as
+    u, w; None: u, w themselves (free slip)."""
+    if uvg is None:
+        uvg, wvg = u, w
+    _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf, uvg, wvg)
     _rate_finish(first, n, kind, rho, buf, h, c0, rho0, alpha, delta, gravity, ax, az, drho)

@@ -3,7 +3,7 @@
 Fluid values at the mirror point r_m come from a first-order MLS interpolation of
 the fluid (and open) particles around it; then
     P_g = P_m + rho_m g.(r_g - r_m),   u_g = u_m - 2 (u_m.n) n  (free slip),
-    rho_g from the equation of state.
+    rho_g from the equation of state; a no-slip wall's ghosts also get u_g = -u_m for the viscous term.
 One pass per ghost accumulates the moment matrix and the moments of P, u, w together:
 f_m = e0^T A^-1 sum_j q_j W_j V_j f_j, so the kernel is evaluated once per pair.
 The kernel of a ghost's row of neighbours is evaluated in a loop of its own
@@ -20,10 +20,23 @@ from engine.kernels.smoothing import kernel_w_row
 GHOST_BLOCK = 64  # ghosts per parallel task (one scratch row each)
 
 
-@njit(parallel=True, cache=True)
 def update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m,
-                  h, kernel, rho0, c0, gravity, no_slip):
-    """Overwrite p, rho, u, w of ghosts [0, ng) from their mirror points. Writes only row g."""
+                  h, kernel, rho0, c0, gravity, no_slip, uvg=None, wvg=None):
+    """Overwrite p, rho, u, w of ghosts [0, ng) from their mirror points; u, w get the free-slip velocity.
+
+    uvg, wvg (length >= ng; None: scratch): the ghosts' velocity for the viscous term, u_g = -u_m when
+    no_slip, else the free-slip u, w. Continuity takes the free-slip velocity either way (as Marrone et
+    al. 2011 and Adami et al. 2012 do), so a no-slip wall drags the fluid without compressing it."""
+    if uvg is None:
+        uvg, wvg = np.empty(ng), np.empty(ng)
+    _update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, rho0, c0,
+                   gravity, no_slip, uvg, wvg)
+
+
+@njit(parallel=True, cache=True)
+def _update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m,
+                   h, kernel, rho0, c0, gravity, no_slip, uvg, wvg):
+    """Writes only row g of p, rho, u, w, uvg, wvg."""
     inv_c2 = 1.0 / (c0 * c0)
     inv_h = 1.0 / h
     nblk = (ng + GHOST_BLOCK - 1) // GHOST_BLOCK
@@ -31,12 +44,12 @@ def update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, 
         w_row = np.empty(mnbr.shape[1])
         for g in range(blk * GHOST_BLOCK, min((blk + 1) * GHOST_BLOCK, ng)):
             _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, rho0,
-                          gravity, no_slip, inv_c2, inv_h, w_row)
+                          gravity, no_slip, inv_c2, inv_h, w_row, uvg, wvg)
 
 
 @njit(cache=True, inline="always")
 def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, rho0,
-                  gravity, no_slip, inv_c2, inv_h, w_row):
+                  gravity, no_slip, inv_c2, inv_h, w_row, uvg, wvg):
     """Fields of ghost g from its mirror point; w_row: scratch of the row's kernel values."""
     a00 = a01 = a02 = a11 = a12 = a22 = 0.0
     p0 = p1 = p2 = u0 = u1 = u2 = w0 = w1 = w2 = 0.0
@@ -113,10 +126,12 @@ def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m
     pg = pm - rhom * gravity * (zg[g] - zm[g])  # g = (0, -gravity)
     p[g] = pg
     rho[g] = rho0 + pg * inv_c2
+    un = um * nxg[g] + wm * nzg[g]
+    u[g] = um - 2.0 * un * nxg[g]
+    w[g] = wm - 2.0 * un * nzg[g]
     if no_slip:
-        u[g] = -um
-        w[g] = -wm
+        uvg[g] = -um
+        wvg[g] = -wm
     else:
-        un = um * nxg[g] + wm * nzg[g]
-        u[g] = um - 2.0 * un * nxg[g]
-        w[g] = wm - 2.0 * un * nzg[g]
+        uvg[g] = u[g]
+        wvg[g] = w[g]
