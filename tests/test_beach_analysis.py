@@ -15,12 +15,12 @@ import pytest
 
 from engine.case import layout
 from engine.cases import builtin_spec
-from engine.diagnostics.runup import SlopeGeometry, highest_wet_point, wall_fraction
+from engine.diagnostics.runup import RunupSample, SlopeGeometry, highest_wet_point, wall_fraction
 from engine.diagnostics.snapshot import Snapshot, take_snapshot
 from engine.kernels.forces import FLUID, WALL
 from engine.kernels.smoothing import GAUSSIAN, kernel_w
 from validation import metrics
-from validation.beach import (BeachRecord, beach_metrics, hunt_reference, noise_band, noise_times,
+from validation.beach import (BeachRecord, beach_metrics, despike, hunt_reference, noise_band, noise_times,
                               pressure_noise, runup_statistics, still_water_companion)
 from workflows.snapshots import pressure_figure, read_vtk, write_vtk
 
@@ -135,6 +135,42 @@ def test_runup_statistics_of_a_synthetic_series():
     assert st2["maxima"][0] < st2["mean"] < 0.2  # the ramp-up periods pull the mean down
 
 
+def test_a_lone_run_up_reading_is_dropped_and_the_swash_maximum_kept():
+    """One sample 0.3 m above the swash (a pair of particles skidding up the slope, as paper-beach at
+    0.02 m showed at 29.14 s) makes the raw per-period maximum; the running median drops it, and the
+    swash maxima stay within the median's half-a-step-squared of the raw ones."""
+    T = 2.0
+    t = np.arange(0, 20.0 + 1e-9, 0.02)
+    swash = 0.17 * np.cos(2 * math.pi * t / T)
+    spiky = swash.copy()
+    k = int(np.argmin(np.abs(t - 15.14)))
+    spiky[k] = 0.47
+    spiky[k + 50] = np.nan  # a sample without a front (t = 16.14 s) is skipped
+    raw = runup_statistics(t, spiky, T, (10.0, 20.0))
+    clean = runup_statistics(t, despike(spiky), T, (10.0, 20.0))
+    assert max(raw["maxima"]) == pytest.approx(0.47)
+    assert max(clean["maxima"]) < 0.171
+    assert np.allclose(clean["maxima"], 0.17 * math.cos(2 * math.pi * 0.02 / T), atol=1e-9)
+    with pytest.raises(ValueError, match="odd"):
+        despike(spiky, 4)
+
+
+def test_the_run_up_csv_reads_back_into_the_same_keys(tmp_path):
+    from validation.beach import read_runup_csv, runup_keys
+    from workflows.beach_observers import write_runup_csv
+
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None, "duration": 20.0})
+    rec = BeachRecord(band=noise_band(spec))
+    for tk in np.arange(0, 20.0 + 1e-9, 0.02):
+        z = 0.15 * math.cos(math.pi * tk)
+        rec.add_runup(float(tk), RunupSample(z, 6.0 + (0.7 + z) * 6, z - 0.01, 6.0, 0.01, 0))
+    write_runup_csv(rec, tmp_path / "runup.csv")
+    a, b = runup_keys(spec, rec.arrays()), runup_keys(spec, read_runup_csv(tmp_path / "runup.csv"))
+    assert a["runup_periods"] >= 3 and a["runup_m"] == pytest.approx(0.15 * math.cos(math.pi * 0.02), rel=1e-6)
+    for key in ("runup_m", "runup_max_m", "runup_raw_m", "runup_particle_m", "runup_periods"):
+        assert b[key] == pytest.approx(a[key], rel=1e-5), key  # the CSV keeps 6 significant digits
+
+
 def test_runup_statistics_short_window_is_one_period():
     t = np.linspace(0, 1, 51)
     st = runup_statistics(t, t, 2.0, (0.5, 1.0))
@@ -173,9 +209,12 @@ def test_beach_metrics_from_a_synthetic_record():
     h1 = metrics.linear_shoaling_height(H, T, 0.7, 0.7 - 1.02 * spec.beach.slope)
     eta = np.stack([0.5 * h1 * np.cos(2 * math.pi * t / T), 0.6 * H * np.cos(2 * math.pi * t / T)], axis=1)
     m = beach_metrics(spec, rec, t, eta, floor=0.01)
-    assert m["runup_m"] == pytest.approx(0.8 * hunt, rel=1e-6)
-    assert m["runup_ratio"] == pytest.approx(0.8, rel=1e-6)
-    assert m["runup_max_m"] == pytest.approx(0.8 * hunt, rel=1e-6)
+    # the running median of 5 samples lowers a cosine's peak to its value one sample away:
+    # A (1 - cos(2 pi 0.02 / T)) = 0.27 mm here; the raw series keeps it exactly
+    assert m["runup_m"] == pytest.approx(0.8 * hunt * math.cos(2 * math.pi * 0.02 / T), rel=1e-6)
+    assert m["runup_raw_m"] == pytest.approx(0.8 * hunt, rel=1e-6)
+    assert m["runup_ratio"] == pytest.approx(0.8, rel=2e-3)
+    assert m["runup_max_m"] == pytest.approx(0.8 * hunt, rel=2e-3)
     assert m["shoaling_G1_m"] == pytest.approx(h1)
     assert m["wave_height_G1_m"] == pytest.approx(h1, rel=1e-3)
     assert m["wave_height_G1_ratio"] == pytest.approx(1.0, rel=1e-3)

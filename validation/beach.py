@@ -10,9 +10,11 @@ cannot be computed (no wave, window too short).
 Definitions (docs/beach.md has the reasoning):
 - run-up R(t): elevation above still water of the highest wet point on the
   slope (engine.diagnostics.runup, kernel-sum front; the highest-particle
-  estimate is reported beside it). `runup_m` is the mean of the per-period
-  maxima of R over the whole periods of the steady window, counted back from
-  the end of the run; `runup_max_m` the largest of them.
+  estimate is reported beside it), after a running median of 5 samples
+  (0.1 s: `despike`) that drops readings which stand alone. `runup_m` is the
+  mean of the per-period maxima of R over the whole periods of the steady
+  window, counted back from the end of the run; `runup_max_m` the largest of
+  them; `runup_raw_m` the same without the median.
 - Hunt (1959): R = H0 xi0, xi0 = tan(beta) / sqrt(H0 / L0), with H0 the
   deep-water height H / K_s of the case's wave (H is given at the toe depth)
   -- the primary figure, as references.md states the formula; the same with
@@ -137,6 +139,31 @@ def steady_start(spec: CaseSpec, x: float) -> float:
 
 
 # ------------------------------------------------------------------- run-up
+
+DESPIKE_SAMPLES = 5
+"""Run-up samples in the running median (0.1 s at the 1/50 s sampling of workflows.beach_observers)."""
+
+
+def despike(r, k: int = DESPIKE_SAMPLES) -> np.ndarray:
+    """The running median of k samples (k odd; NaN ignored, fewer samples at the ends).
+
+    A run-up front reading that stands alone -- a lone pair of particles skidding up the frictionless
+    slope for one sample, 2 m above the swash (paper-beach, 0.02 m, t = 29.14 s) -- is not the swash's
+    edge: at the swash's highest point the front stands still, so a median over 0.1 s keeps it."""
+    r = np.asarray(r, dtype=np.float64)
+    if k < 1 or k % 2 == 0:
+        raise ValueError(f"despike: k must be a positive odd number, got {k}")
+    if r.size == 0 or k == 1:
+        return r.copy()
+    half = k // 2
+    padded = np.concatenate([np.full(half, np.nan), r, np.full(half, np.nan)])
+    windows = np.lib.stride_tricks.sliding_window_view(padded, k)
+    out = np.full(r.size, np.nan)
+    ok = np.isfinite(windows).any(axis=1)
+    with np.errstate(all="ignore"):
+        out[ok] = np.nanmedian(windows[ok], axis=1)
+    return out
+
 
 def runup_statistics(t, runup, period: float, window: tuple[float, float]) -> dict:
     """Per-period maxima of a run-up series over the whole periods of a window.
@@ -335,6 +362,55 @@ def _gauge_index(spec: CaseSpec, name: str, fallback: int) -> int | None:
     return on_slope[fallback] if len(on_slope) > fallback else None
 
 
+def runup_keys(spec: CaseSpec, arr: dict) -> dict:
+    """The run-up keys of summary.json from a run-up record's arrays (BeachRecord.arrays(), or runup.csv
+    read by read_runup_csv): runup_m and runup_max_m (despiked), runup_raw_m, the particle estimate,
+    the periods and window, and how close fluid came to the slope."""
+    lay = layout(spec)
+    wave = spec.scene != "still_water" and lay.toe_x is not None
+    T = spec.wave.period
+    out: dict = {}
+    t_end = float(arr["runup_t"][-1]) if arr["runup_t"].size else 0.0
+    out["runup_method"] = ("kernel-sum front on the line 0.5 dx0 above the slope (level 0.5 of the "
+                           "wall-truncated full fraction), running median of "
+                           f"{DESPIKE_SAMPLES} samples; per-period maxima, mean and max "
+                           "(runup_raw_m: without the median)")
+    if arr["runup_t"].size:
+        if wave:
+            win = (steady_start(spec, shoreline_x(spec)), t_end)
+        else:
+            win = (min(1.0, 0.5 * t_end), t_end)
+        st = runup_statistics(arr["runup_t"], despike(arr["runup_z"]), T, win)
+        sp = runup_statistics(arr["runup_t"], despike(arr["runup_particle_z"]), T, win)
+        raw = runup_statistics(arr["runup_t"], arr["runup_z"], T, win)
+        out["runup_m"], out["runup_max_m"] = st["mean"], st["max"]
+        out["runup_raw_m"], out["runup_raw_max_m"] = raw["mean"], raw["max"]
+        out["runup_particle_m"], out["runup_particle_max_m"] = sp["mean"], sp["max"]
+        out["runup_periods"] = st["n_periods"]
+        out["runup_window_s"] = st["window"]
+        out["runup_maxima_m"] = st["maxima"]
+        if st["window"] is None:
+            out["runup_m_reason"] = (f"the run ended (t = {t_end:.2f} s) before the steady window "
+                                     f"starts at {win[0]:.2f} s (ramp + travel to the shoreline + T)")
+        elif st["mean"] is None:
+            out["runup_m_reason"] = "no wet point found on the slope in the window"
+        mnd = arr["min_normal_distance"]
+        out["slope_min_normal_distance_m"] = float(np.nanmin(mnd)) if np.isfinite(mnd).any() else None
+        out["slope_particles_behind"] = int(np.max(arr["n_below"]))
+    else:
+        out["runup_m_reason"] = "no run-up samples"
+    return out
+
+
+def read_runup_csv(path) -> dict:
+    """runup.csv (workflows.beach_observers.write_runup_csv) as the arrays of BeachRecord.arrays()."""
+    a = np.genfromtxt(path, delimiter=",", names=True, ndmin=1)
+    cols = {"runup_t": "t_s", "runup_z": "runup_m", "runup_x": "runup_x_m", "runup_particle_z": "runup_particle_m",
+            "runup_particle_x": "runup_particle_x_m", "min_normal_distance": "min_normal_distance_m",
+            "n_below": "particles_behind_slope"}
+    return {k: np.asarray(a[c], dtype=np.float64) for k, c in cols.items()}
+
+
 def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None = None) -> dict:
     """The beach keys of summary.json (BEACH_KEYS and their companions).
 
@@ -352,34 +428,9 @@ def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None
     eta = np.asarray(eta, dtype=np.float64)
     eta = eta.reshape(times.size, -1) if times.size else np.zeros((0, len(spec.gauges)))
     lay = layout(spec)
-    arr = rec.arrays()
     wave = spec.scene != "still_water" and lay.toe_x is not None
     T = spec.wave.period
-    t_end = float(arr["runup_t"][-1]) if arr["runup_t"].size else 0.0
-    out["runup_method"] = ("kernel-sum front on the line 0.5 dx0 above the slope (level 0.5 of the "
-                           "wall-truncated full fraction); per-period maxima, mean and max")
-    if arr["runup_t"].size:
-        if wave:
-            win = (steady_start(spec, shoreline_x(spec)), t_end)
-        else:
-            win = (min(1.0, 0.5 * t_end), t_end)
-        st = runup_statistics(arr["runup_t"], arr["runup_z"], T, win)
-        sp = runup_statistics(arr["runup_t"], arr["runup_particle_z"], T, win)
-        out["runup_m"], out["runup_max_m"] = st["mean"], st["max"]
-        out["runup_particle_m"], out["runup_particle_max_m"] = sp["mean"], sp["max"]
-        out["runup_periods"] = st["n_periods"]
-        out["runup_window_s"] = st["window"]
-        out["runup_maxima_m"] = st["maxima"]
-        if st["window"] is None:
-            out["runup_m_reason"] = (f"the run ended (t = {t_end:.2f} s) before the steady window "
-                                     f"starts at {win[0]:.2f} s (ramp + travel to the shoreline + T)")
-        elif st["mean"] is None:
-            out["runup_m_reason"] = "no wet point found on the slope in the window"
-        mnd = arr["min_normal_distance"]
-        out["slope_min_normal_distance_m"] = float(np.nanmin(mnd)) if np.isfinite(mnd).any() else None
-        out["slope_particles_behind"] = int(np.max(arr["n_below"]))
-    else:
-        out["runup_m_reason"] = "no run-up samples"
+    out.update(runup_keys(spec, rec.arrays()))
     if wave:
         ref = hunt_reference(spec)
         out.update(ref)

@@ -6,7 +6,8 @@ Each directory needs case.yaml (the resolved case) and gauges.nc (time, eta); it
 when present, gives the figures the run was stored with, printed beside the new ones. Nothing is
 written unless `--update` is given: then each summary.json gets the new metrics (the old ones under
 `reanalysed.previous`). The mass change is recomputed when gauges.nc holds the `fluid_mass` series
-(runs since session 5); for older files it stays as the run computed it. Used when an analysis rule
+(runs since session 5); for older files it stays as the run computed it. A beach run's run-up keys
+are recomputed from its runup.csv (validation.beach.runup_keys). Used when an analysis rule
 changes (the analysis window of session 4, validation/analysis.py) to put old runs on the new footing.
 """
 
@@ -28,6 +29,9 @@ from validation.analysis import analyse, analysis_window
 # recomputed from gauges.nc; the mass change too when the file holds the fluid_mass series
 NOW_KEYS = ("mae_a", "mae_p", "n_extrema", "reflection_coefficient", "wave_height_m", "water_level_drift_m")
 KEYS = NOW_KEYS + ("mass_change_rel",)
+# recomputed from runup.csv for a beach run
+RUNUP_KEYS = ("runup_m", "runup_max_m", "runup_raw_m", "runup_raw_max_m", "runup_particle_m", "runup_particle_max_m",
+              "runup_ratio", "runup_ratio_toe", "runup_maxima_m", "runup_periods", "runup_window_s", "runup_method")
 
 
 def reanalyse(run_dir: Path) -> dict:
@@ -41,13 +45,23 @@ def reanalyse(run_dir: Path) -> dict:
         mass = np.asarray(ds["fluid_mass"].values, dtype=np.float64) if "fluid_mass" in ds else np.zeros(0)
     now = analyse(spec, times, eta, mass)
     keys = KEYS if mass.size else NOW_KEYS
+    if spec.beach is not None and (run_dir / "runup.csv").exists():  # the run-up of a beach run
+        from validation.beach import hunt_reference, read_runup_csv, runup_keys
+
+        now.update(runup_keys(spec, read_runup_csv(run_dir / "runup.csv")))
+        if now.get("runup_m") is not None:
+            ref = hunt_reference(spec)
+            now["runup_ratio"] = now["runup_m"] / ref["runup_hunt_m"]
+            now["runup_ratio_toe"] = now["runup_m"] / ref["runup_hunt_toe_m"]
+        keys = keys + tuple(k for k in RUNUP_KEYS if k in now)
     stored = {}
     if (run_dir / "summary.json").exists():
         stored = json.loads((run_dir / "summary.json").read_text())
     win = analysis_window(spec, spec.gauges[0].x) if spec.gauges else None
     return {"case": spec.name, "dx": spec.resolution.dx, "t_end": float(times[-1]) if times.size else None,
             "window": [win[0], min(win[1], float(times[-1]))] if win and times.size else None,
-            "stored": {k: stored.get(k) for k in KEYS}, "now": {k: now.get(k) for k in keys},
+            "stored": {k: stored.get(k) for k in KEYS + RUNUP_KEYS if k in KEYS or k in keys},
+            "now": {k: now.get(k) for k in keys},
             "gauges": now.get("gauges")}
 
 
@@ -55,7 +69,8 @@ def update_summary(run_dir: Path, result: dict) -> None:
     """Write result["now"] into run_dir/summary.json (atomically), keeping the stored figures."""
     path = run_dir / "summary.json"
     summary = json.loads(path.read_text())
-    summary["reanalysed"] = {"previous": {k: summary.get(k) for k in KEYS}, "window": result["window"]}
+    summary["reanalysed"] = {"previous": {k: summary.get(k) for k in KEYS + RUNUP_KEYS if k in summary or k in KEYS},
+                             "window": result["window"]}
     if result.get("gauges") is not None:
         summary["gauges"] = json.loads(json.dumps(result["gauges"], default=float))
     summary.update(result["now"])
