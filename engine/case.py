@@ -130,8 +130,9 @@ class NumericsSpec(_Strict):
     # (docs/method.md, engine/boundary/level_control.py)
     level_control_periods: Annotated[float, Field(ge=0.5, le=1000, allow_inf_nan=False)] | None = None
     # the ghosts' velocity (method.md section 3): `free_slip` mirrors the normal component only
-    # (u_g = u_m - 2 (u_m.n) n); `no_slip` reverses it whole (u_g = -u_m), so the viscous term drags
-    # the fluid next to every wall, the beach's slope included
+    # (u_g = u_m - 2 (u_m.n) n); `no_slip` gives the viscous term u_g = -u_m, so it drags the fluid
+    # next to every wall, the beach's slope included, while continuity keeps the free-slip velocity
+    # (Marrone et al. 2011; docs/beach.md, session 9: the beach's run-up)
     wall_slip: Literal["free_slip", "no_slip"] = "free_slip"
 
 
