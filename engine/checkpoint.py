@@ -123,9 +123,8 @@ def state_dict(sim) -> dict:
     st["observers"] = np.array(sorted(sim.observers), dtype=str)
     for name, (sched, _) in sim.observers.items():
         st[f"observer.{name}.next_time"] = float(sched.next_time)
-    records = getattr(sim, "records", {})
-    st["records"] = np.array(sorted(records), dtype=str)
-    for name, (get_state, _) in records.items():
+    st["records"] = np.array(sorted(sim.records), dtype=str)
+    for name, (get_state, _) in sim.records.items():
         for key, v in get_state().items():
             st[f"record.{name}.{key}"] = v
     st["timings"] = np.array(sorted(sim.timings), dtype=str)
@@ -207,7 +206,7 @@ def check_compatible(sim, state: dict) -> None:
         raise ValueError(f"checkpoint was taken with observer(s) {sorted(missing)} that this simulation lacks; "
                          "their schedules shortened steps, so it would not resume exactly")
     saved_records = {str(x) for x in np.atleast_1d(state["records"])} if np.size(state.get("records", ())) else set()
-    lacking = set(getattr(sim, "records", {})) - saved_records
+    lacking = set(sim.records) - saved_records
     if lacking:
         raise ValueError(f"checkpoint lacks the record(s) {sorted(lacking)} of this simulation's observers; "
                          "what they collected before the checkpoint would be lost")
@@ -296,7 +295,7 @@ def load_state(sim, state: dict) -> None:
         if key in state:
             sim.timings[name] = float(_scalar(state[key]))
     sim.physics_guard.load_state({k[len("guard."):]: v for k, v in state.items() if k.startswith("guard.")})
-    for name, (_, set_state) in getattr(sim, "records", {}).items():
+    for name, (_, set_state) in sim.records.items():
         pre = f"record.{name}."
         set_state({k[len(pre):]: v for k, v in state.items() if k.startswith(pre)})
     b = sim.boundary

@@ -509,7 +509,8 @@ def test_ghost_fit_stays_within_the_range_of_its_particles(kernel):
     c = (b0 + b1 * (x[nb] - xm[0]) / h + b2 * (z[nb] - zm[0]) / h) * wv
     assert c @ p[nb] < p[1:].min() - 1000.0  # unbounded, the fit would go far below the film's pressure
     assert c @ w[nb] < w[1:].min() - 0.1
-    update_ghosts(ng, x, z, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, RHO0, 20.0, 0.0, False)
+    update_ghosts(ng, x, z, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, RHO0, 20.0, 0.0, False,
+                  np.empty(ng), np.empty(ng))
     assert p[0] == pytest.approx(p[1:].min(), rel=1e-12)  # held at the film's lowest pressure
     assert u[0] == pytest.approx(u[1:].max(), rel=1e-12)
     assert -w[0] == pytest.approx(w[1:].min(), rel=1e-12)  # normal velocity mirrored

@@ -365,7 +365,7 @@ def _gauge_index(spec: CaseSpec, name: str, fallback: int) -> int | None:
 def runup_keys(spec: CaseSpec, arr: dict) -> dict:
     """The run-up keys of summary.json from a run-up record's arrays (BeachRecord.arrays(), or runup.csv
     read by read_runup_csv): runup_m and runup_max_m (despiked), runup_raw_m, the particle estimate,
-    the periods and window, and how close fluid came to the slope."""
+    the periods and window, how close fluid came to the slope, and Hunt's run-up with the ratios."""
     lay = layout(spec)
     wave = spec.scene != "still_water" and lay.toe_x is not None
     T = spec.wave.period
@@ -399,16 +399,26 @@ def runup_keys(spec: CaseSpec, arr: dict) -> dict:
         out["slope_particles_behind"] = int(np.max(arr["n_below"]))
     else:
         out["runup_m_reason"] = "no run-up samples"
+    if wave:
+        ref = hunt_reference(spec)
+        out.update(ref)
+        out["runup_hunt_basis"] = "H0 = H / K_s (deep water, linear shoaling from the toe depth)"
+        if out.get("runup_m") is not None:
+            out["runup_ratio"] = out["runup_m"] / ref["runup_hunt_m"]
+            out["runup_ratio_toe"] = out["runup_m"] / ref["runup_hunt_toe_m"]
     return out
+
+
+RUNUP_CSV_COLUMNS = {"runup_t": "t_s", "runup_z": "runup_m", "runup_x": "runup_x_m",
+                     "runup_particle_z": "runup_particle_m", "runup_particle_x": "runup_particle_x_m",
+                     "min_normal_distance": "min_normal_distance_m", "n_below": "particles_behind_slope"}
+"""runup.csv's column for each of BeachRecord.SERIES (workflows.beach_observers.write_runup_csv)."""
 
 
 def read_runup_csv(path) -> dict:
     """runup.csv (workflows.beach_observers.write_runup_csv) as the arrays of BeachRecord.arrays()."""
     a = np.genfromtxt(path, delimiter=",", names=True, ndmin=1)
-    cols = {"runup_t": "t_s", "runup_z": "runup_m", "runup_x": "runup_x_m", "runup_particle_z": "runup_particle_m",
-            "runup_particle_x": "runup_particle_x_m", "min_normal_distance": "min_normal_distance_m",
-            "n_below": "particles_behind_slope"}
-    return {k: np.asarray(a[c], dtype=np.float64) for k, c in cols.items()}
+    return {k: np.asarray(a[c], dtype=np.float64) for k, c in RUNUP_CSV_COLUMNS.items()}
 
 
 def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None = None) -> dict:
@@ -432,12 +442,6 @@ def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None
     T = spec.wave.period
     out.update(runup_keys(spec, rec.arrays()))
     if wave:
-        ref = hunt_reference(spec)
-        out.update(ref)
-        out["runup_hunt_basis"] = "H0 = H / K_s (deep water, linear shoaling from the toe depth)"
-        if out["runup_m"] is not None:
-            out["runup_ratio"] = out["runup_m"] / ref["runup_hunt_m"]
-            out["runup_ratio_toe"] = out["runup_m"] / ref["runup_hunt_toe_m"]
         # gauges on the slope
         for label, fb in (("G1", 0), ("G2", 1)):
             gi = _gauge_index(spec, label, fb)

@@ -44,23 +44,20 @@ def reanalyse(run_dir: Path) -> dict:
         eta = np.asarray(ds["eta"].values, dtype=np.float64).reshape(times.size, -1)
         mass = np.asarray(ds["fluid_mass"].values, dtype=np.float64) if "fluid_mass" in ds else np.zeros(0)
     now = analyse(spec, times, eta, mass)
-    keys = KEYS if mass.size else NOW_KEYS
+    runup: tuple = ()
     if spec.beach is not None and (run_dir / "runup.csv").exists():  # the run-up of a beach run
-        from validation.beach import hunt_reference, read_runup_csv, runup_keys
+        from validation.beach import read_runup_csv, runup_keys
 
         now.update(runup_keys(spec, read_runup_csv(run_dir / "runup.csv")))
-        if now.get("runup_m") is not None:
-            ref = hunt_reference(spec)
-            now["runup_ratio"] = now["runup_m"] / ref["runup_hunt_m"]
-            now["runup_ratio_toe"] = now["runup_m"] / ref["runup_hunt_toe_m"]
-        keys = keys + tuple(k for k in RUNUP_KEYS if k in now)
+        runup = tuple(k for k in RUNUP_KEYS if k in now)
+    keys = (KEYS if mass.size else NOW_KEYS) + runup
     stored = {}
     if (run_dir / "summary.json").exists():
         stored = json.loads((run_dir / "summary.json").read_text())
     win = analysis_window(spec, spec.gauges[0].x) if spec.gauges else None
     return {"case": spec.name, "dx": spec.resolution.dx, "t_end": float(times[-1]) if times.size else None,
             "window": [win[0], min(win[1], float(times[-1]))] if win and times.size else None,
-            "stored": {k: stored.get(k) for k in KEYS + RUNUP_KEYS if k in KEYS or k in keys},
+            "stored": {k: stored.get(k) for k in KEYS + runup},
             "now": {k: now.get(k) for k in keys},
             "gauges": now.get("gauges")}
 

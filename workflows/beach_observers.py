@@ -28,7 +28,7 @@ from pathlib import Path
 from engine.case import CaseSpec, layout
 from engine.diagnostics.runup import runup_of, slope_geometry
 from engine.diagnostics.snapshot import take_snapshot
-from validation.beach import BeachRecord, noise_band, noise_times, pressure_noise
+from validation.beach import RUNUP_CSV_COLUMNS, BeachRecord, noise_band, noise_times, pressure_noise
 from workflows.snapshots import pressure_figure, write_vtk, write_vtk_series
 
 RUNUP_INTERVAL_S = 1.0 / 50.0
@@ -119,11 +119,9 @@ def write_runup_csv(rec: BeachRecord, path: str | Path) -> Path:
     a = rec.arrays()
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["t_s", "runup_m", "runup_x_m", "runup_particle_m", "runup_particle_x_m",
-                    "min_normal_distance_m", "particles_behind_slope"])
+        w.writerow([RUNUP_CSV_COLUMNS[k] for k in BeachRecord.SERIES])
         for i in range(a["runup_t"].size):
-            w.writerow([f"{a['runup_t'][i]:.4f}"] + [f"{a[k][i]:.6g}" for k in
-                       ("runup_z", "runup_x", "runup_particle_z", "runup_particle_x", "min_normal_distance")]
+            w.writerow([f"{a['runup_t'][i]:.4f}"] + [f"{a[k][i]:.6g}" for k in BeachRecord.SERIES[1:-1]]
                        + [int(a["n_below"][i])])
     return path
 

@@ -109,12 +109,10 @@ def _rate_finish(first, n, kind, rho, buf, h, c0, rho0, alpha, delta, gravity, a
 
 
 def fluid_rates(first, n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, buf,
-                h, c0, rho0, alpha, delta, gravity, ax, az, drho, uvg=None, wvg=None):
+                h, c0, rho0, alpha, delta, gravity, ax, az, drho, uvg, wvg):
     """Rates of fluid particles [first, n) from the half list and pair_f of density_gradient.
 
-    uvg, wvg: the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts), indexed as
-    u, w; None: u, w themselves (free slip)."""
-    if uvg is None:
-        uvg, wvg = u, w
+    uvg, wvg: the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts), indexed
+    as u, w over the ghosts."""
     _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf, uvg, wvg)
     _rate_finish(first, n, kind, rho, buf, h, c0, rho0, alpha, delta, gravity, ax, az, drho)

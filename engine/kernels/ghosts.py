@@ -20,23 +20,15 @@ from engine.kernels.smoothing import kernel_w_row
 GHOST_BLOCK = 64  # ghosts per parallel task (one scratch row each)
 
 
+@njit(parallel=True, cache=True)
 def update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m,
-                  h, kernel, rho0, c0, gravity, no_slip, uvg=None, wvg=None):
+                  h, kernel, rho0, c0, gravity, no_slip, uvg, wvg):
     """Overwrite p, rho, u, w of ghosts [0, ng) from their mirror points; u, w get the free-slip velocity.
 
-    uvg, wvg (length >= ng; None: scratch): the ghosts' velocity for the viscous term, u_g = -u_m when
-    no_slip, else the free-slip u, w. Continuity takes the free-slip velocity either way (as Marrone et
-    al. 2011 and Adami et al. 2012 do), so a no-slip wall drags the fluid without compressing it."""
-    if uvg is None:
-        uvg, wvg = np.empty(ng), np.empty(ng)
-    _update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, rho0, c0,
-                   gravity, no_slip, uvg, wvg)
-
-
-@njit(parallel=True, cache=True)
-def _update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m,
-                   h, kernel, rho0, c0, gravity, no_slip, uvg, wvg):
-    """Writes only row g of p, rho, u, w, uvg, wvg."""
+    uvg, wvg (length >= ng): the ghosts' velocity for the viscous term, u_g = -u_m when no_slip, else
+    the free-slip u, w. Continuity takes the free-slip velocity either way (as Marrone et al. 2011 and
+    Adami et al. 2012 do), so a no-slip wall drags the fluid without compressing it. Writes only row g.
+    """
     inv_c2 = 1.0 / (c0 * c0)
     inv_h = 1.0 / h
     nblk = (ng + GHOST_BLOCK - 1) // GHOST_BLOCK
