@@ -105,6 +105,23 @@ def test_mae_no_extrema_gives_none():
     assert res["n_extrema"] == 0 and res["mae_a"] is None and res["mae_p"] is None
 
 
+def test_extrema_errors_split_crests_from_troughs_with_signs():
+    # crests 3 % of A too high, troughs 2 % of A too shallow, everything 0.01 T late
+    t = _time(n_periods=30, per_period=100)
+    ref = A * np.cos(OMEGA * t)
+    c = np.cos(OMEGA * (t - 0.01 * T))
+    sph = A * np.where(c > 0, 1.03 * c, 0.98 * c)
+    res = metrics.extrema_errors(t, sph, ref, H, T, window=(3 * T, 28 * T))
+    assert res["crests"]["amplitude"] == pytest.approx(0.03, abs=2e-4)
+    assert res["troughs"]["amplitude"] == pytest.approx(0.02, abs=2e-4)  # + = a trough too shallow
+    assert res["crests"]["time"] == pytest.approx(0.01, abs=2e-4)
+    assert res["troughs"]["time_abs"] == pytest.approx(0.01, abs=2e-4)
+    assert res["crests"]["n"] + res["troughs"]["n"] == res["all"]["n"]
+    whole = metrics.mae(t, sph, ref, H, T, window=(3 * T, 28 * T))
+    assert res["all"]["amplitude_abs"] == pytest.approx(whole["mae_a"], rel=1e-12)
+    assert res["all"]["time_abs"] == pytest.approx(whole["mae_p"], rel=1e-12)
+
+
 # --- wave height and harmonics ---------------------------------------------
 
 def test_wave_height_sine_and_stokes():

@@ -159,24 +159,18 @@ def wave_height(t, eta, window=None):
     return float(np.mean(heights))
 
 
-def mae(t, eta_sph, eta_ref, height, period, window=None):
-    """Amplitude and phase errors of the paper's eqs. 23-24 (method.md section 6).
+def match_extrema(t, eta_sph, eta_ref, period, window=None):
+    """The crests and troughs of both series (same times t, s) inside the window, matched one to one.
 
-    Crests and troughs of both series (same times t, s) inside the window are
-    matched one to one: each reference extremum is paired with the nearest
-    SPH extremum of the same kind closer than T/2 (pairs are taken greedily
-    by increasing time distance, so no SPH extremum is used twice);
-    unmatched extrema are dropped.  Then
-
-        mae_a = mean |eta_ref - eta_sph| / (H/2),   mae_p = mean |t_ref - t_sph| / T
-
-    returned as fractions (not percent) with n_extrema = number of pairs
-    (values None when there is none).  n_ref and n_sph count the extrema of
-    each series in the window.  A phase lag beyond T/2 cannot be detected
-    (it aliases onto the neighbouring crest).
+    Each reference extremum is paired with the nearest SPH extremum of the same kind closer than T/2
+    (pairs are taken greedily by increasing time distance, so no SPH extremum is used twice); unmatched
+    extrema are dropped. Returns dict(t_ref, eta_ref, t_sph, eta_sph, kind) of the pairs in the order
+    they were matched (kind +1 for a crest, -1 for a trough) and n_ref, n_sph, the extrema of each
+    series in the window.
+    A phase lag beyond T/2 cannot be detected (it aliases onto the neighbouring crest).
     """
     t = np.asarray(t, dtype=np.float64)
-    _require_positive(height=height, period=period)
+    _require_positive(period=period)
     ts, es, ks = _extrema_in_window(t, eta_sph, window)
     tr, er, kr = _extrema_in_window(t, eta_ref, window)
     T = float(period)
@@ -195,15 +189,58 @@ def mae(t, eta_sph, eta_ref, height, period, window=None):
         used_ref.add(i)
         used_sph.add(j)
         pairs.append((i, j))
-    result = {"mae_a": None, "mae_p": None, "n_extrema": len(pairs),
-              "n_ref": int(tr.size), "n_sph": int(ts.size)}
-    if pairs:
-        i_idx = np.array([p[0] for p in pairs])
-        j_idx = np.array([p[1] for p in pairs])
+    i_idx = np.array([p[0] for p in pairs], dtype=np.int64)
+    j_idx = np.array([p[1] for p in pairs], dtype=np.int64)
+    return {"t_ref": tr[i_idx], "eta_ref": er[i_idx], "t_sph": ts[j_idx], "eta_sph": es[j_idx],
+            "kind": kr[i_idx], "n_ref": int(tr.size), "n_sph": int(ts.size)}
+
+
+def mae(t, eta_sph, eta_ref, height, period, window=None):
+    """Amplitude and phase errors of the paper's eqs. 23-24 (method.md section 6).
+
+    Crests and troughs of both series inside the window are matched one to one (`match_extrema`).
+    Then
+
+        mae_a = mean |eta_ref - eta_sph| / (H/2),   mae_p = mean |t_ref - t_sph| / T
+
+    returned as fractions (not percent) with n_extrema = number of pairs
+    (values None when there is none).  n_ref and n_sph count the extrema of
+    each series in the window.
+    """
+    _require_positive(height=height, period=period)
+    m = match_extrema(t, eta_sph, eta_ref, period, window)
+    result = {"mae_a": None, "mae_p": None, "n_extrema": int(m["kind"].size),
+              "n_ref": m["n_ref"], "n_sph": m["n_sph"]}
+    if m["kind"].size:
         amp = 0.5 * float(height)
-        result["mae_a"] = float(np.mean(np.abs(er[i_idx] - es[j_idx])) / amp)
-        result["mae_p"] = float(np.mean(np.abs(tr[i_idx] - ts[j_idx])) / T)
+        result["mae_a"] = float(np.mean(np.abs(m["eta_ref"] - m["eta_sph"])) / amp)
+        result["mae_p"] = float(np.mean(np.abs(m["t_ref"] - m["t_sph"])) / float(period))
     return result
+
+
+def extrema_errors(t, eta_sph, eta_ref, height, period, window=None):
+    """MAE_a and MAE_p split into crests and troughs, with their signs (method.md section 6's pairs).
+
+    For "crests" and "troughs": n, the mean signed amplitude error (eta_sph - eta_ref) / (H/2)
+    (+ = above the reference: a crest too high, a trough too shallow), the mean |error| / (H/2), the
+    mean signed time error (t_sph - t_ref) / T (+ = late) and the mean |time error| / T; fractions, None
+    for a kind without pairs. "all" has the same keys over every pair (its abs keys are mae_a and mae_p).
+    """
+    _require_positive(height=height, period=period)
+    m = match_extrema(t, eta_sph, eta_ref, period, window)
+    amp, T = 0.5 * float(height), float(period)
+    da = (m["eta_sph"] - m["eta_ref"]) / amp
+    dt = (m["t_sph"] - m["t_ref"]) / T
+    out = {}
+    for name, sel in (("crests", m["kind"] == 1), ("troughs", m["kind"] == -1),
+                      ("all", np.ones(m["kind"].size, dtype=bool))):
+        n = int(sel.sum())
+        out[name] = {"n": n,
+                     "amplitude": float(da[sel].mean()) if n else None,
+                     "amplitude_abs": float(np.abs(da[sel]).mean()) if n else None,
+                     "time": float(dt[sel].mean()) if n else None,
+                     "time_abs": float(np.abs(dt[sel]).mean()) if n else None}
+    return out
 
 
 # ---------------------------------------------------------------------------

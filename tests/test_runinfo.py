@@ -1,0 +1,60 @@
+"""validation.runinfo: the figures of a run so far, from its gauges.nc or its checkpoint."""
+
+import json
+
+import numpy as np
+import pytest
+import xarray as xr
+import yaml
+
+from engine.cases import builtin_spec
+from validation.analysis import reference_series
+from validation.runinfo import main
+
+
+def _spec():
+    return builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 20.0})
+
+
+def _shifted(spec, t_end, shift):
+    t = np.arange(int(round(t_end / 0.02)) + 1) * 0.02
+    return t, reference_series(spec, t) + shift
+
+
+def test_a_finished_run_is_read_from_gauges_nc(tmp_path, capsys):
+    spec = _spec()
+    t, eta = _shifted(spec, 20.0, 0.001)  # 1 mm up: crests and troughs both +2 % of H/2
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "case.yaml").write_text(yaml.safe_dump(spec.model_dump(mode="json")))
+    xr.Dataset({"eta": (("time", "gauge"), eta)}, coords={"time": t, "gauge": ["centre"]}).to_netcdf(d / "gauges.nc")
+    assert main([str(d)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["source"] == "gauges.nc"
+    assert info["mae_a_pct"] == pytest.approx(2.0, rel=1e-3)
+    split = info["extrema"]["centre"]
+    assert split["crests"]["amplitude_pct"] == pytest.approx(2.0, rel=1e-3)
+    assert split["troughs"]["amplitude_pct"] == pytest.approx(2.0, rel=1e-3)
+    assert split["window_s"][1] == pytest.approx(20.0)
+
+
+def test_a_running_run_is_read_from_its_checkpoint_up_to_its_time(tmp_path, capsys):
+    spec = _spec()
+    t, eta = _shifted(spec, 12.0, -0.0005)  # the run has reached 12 s of 20
+    d = tmp_path / "run"
+    d.mkdir()
+    np.savez(d / "checkpoint.npz", case=np.array(spec.model_dump_json()), t=12.0, steps=1000, n=3000,
+             n_sum=3.0e6, wall_time_s=10.0, numba_threads=1, **{"samples.t": t, "samples.eta": eta,
+                                                                "samples.mass": np.full(t.size, 5.0)})
+    assert main([str(d)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["t"] == 12.0 and info["particle_steps_per_s"] == pytest.approx(3.0e5)
+    assert info["mae_a_pct"] == pytest.approx(1.0, rel=1e-3)
+    assert info["extrema"]["centre"]["troughs"]["amplitude_pct"] == pytest.approx(-1.0, rel=1e-3)
+    assert info["extrema"]["centre"]["window_s"][1] == pytest.approx(12.0)
+    assert info["mass_change_rel"] == 0.0
+
+
+def test_a_directory_without_run_files_is_exit_2(tmp_path, capsys):
+    assert main([str(tmp_path)]) == 2
+    assert "neither case.yaml" in capsys.readouterr().err

@@ -1,0 +1,160 @@
+"""What a run has shown so far: its metrics from its files, finished or not, with crests and troughs apart.
+
+    python -m validation.runinfo runs/s10/lw01_sf [runs/s10/beach02_ret_ns ...] [--checkpoint]
+
+For a finished run (case.yaml and gauges.nc in the directory) the gauges are read from gauges.nc; for
+one still running or stopped (only OUT/checkpoint.npz of validation.run_long or `wavetank run
+--checkpoint-every`), from the samples the checkpoint holds, so the figures are those of the run up to
+its checkpoint's time (the analysis window is cut there, as for a run that stopped early). `--checkpoint`
+reads the checkpoint even where gauges.nc exists.
+
+Printed as one JSON object per run: the time reached, steps, wall time and particle-steps/s (checkpoint
+only), the summary's wave metrics (validation.analysis.analyse), MAE_a and MAE_p split into crests and
+troughs with their signs (validation.metrics.extrema_errors, in % of H/2 and of T), and for a beach the
+run-up keys (validation.beach.runup_keys) from runup.csv or the checkpoint's run-up record. Nothing is
+written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from engine.case import CaseSpec
+from validation import metrics
+from validation.analysis import analyse, analysis_window, reference_series
+
+CHECKPOINT = "checkpoint.npz"
+RECORD_PREFIX = "record.beach."
+
+
+def load_run(run_dir: Path, prefer_checkpoint: bool = False) -> dict:
+    """{"spec", "source", "times", "eta", "mass", "runup" (arrays or None), "progress" (dict)}."""
+    ck = run_dir / CHECKPOINT
+    finished = (run_dir / "case.yaml").exists() and (run_dir / "gauges.nc").exists()
+    if ck.exists() and (prefer_checkpoint or not finished):
+        return _from_checkpoint(ck)
+    if not finished:
+        raise FileNotFoundError(f"{run_dir}: neither case.yaml with gauges.nc nor {CHECKPOINT}")
+    import xarray as xr
+
+    spec = CaseSpec.model_validate(yaml.safe_load((run_dir / "case.yaml").read_text()))
+    with xr.open_dataset(run_dir / "gauges.nc", decode_times=False) as ds:
+        times = np.asarray(ds["time"].values, dtype=np.float64)
+        eta = np.asarray(ds["eta"].values, dtype=np.float64).reshape(times.size, -1)
+        mass = np.asarray(ds["fluid_mass"].values, dtype=np.float64) if "fluid_mass" in ds else np.zeros(0)
+    runup = None
+    if spec.beach is not None and (run_dir / "runup.csv").exists():
+        from validation.beach import read_runup_csv
+
+        runup = read_runup_csv(run_dir / "runup.csv")
+    progress = {}
+    if (run_dir / "summary.json").exists():
+        s = json.loads((run_dir / "summary.json").read_text())
+        progress = {k: s.get(k) for k in ("status", "t_end", "steps", "wall_time_s", "particle_steps_per_s")}
+    return {"spec": spec, "source": "gauges.nc", "times": times, "eta": eta, "mass": mass,
+            "runup": runup, "progress": progress}
+
+
+def _from_checkpoint(path: Path) -> dict:
+    with np.load(path, allow_pickle=False) as z:
+        st = {k: z[k] for k in z.files}
+    spec = CaseSpec.model_validate_json(str(st["case"]))
+    times = np.asarray(st["samples.t"], dtype=np.float64)
+    eta = np.asarray(st["samples.eta"], dtype=np.float64).reshape(times.size, -1)
+    mass = np.asarray(st["samples.mass"], dtype=np.float64)
+    runup = None
+    if RECORD_PREFIX + "runup_t" in st:
+        from validation.beach import BeachRecord
+
+        runup = {k: np.asarray(st[RECORD_PREFIX + k], dtype=np.float64) for k in BeachRecord.SERIES}
+    wall = float(st["wall_time_s"])
+    steps = int(st["steps"])
+    n_sum = float(st["n_sum"])
+    progress = {"status": "running or stopped", "t": float(st["t"]), "duration": spec.duration, "steps": steps,
+                "wall_time_s": wall, "particles": int(st["n"]), "numba_threads": int(st["numba_threads"]),
+                "particle_steps_per_s": n_sum / wall if wall > 0 else None,
+                "wall_s_per_simulated_s": wall / float(st["t"]) if float(st["t"]) > 0 else None}
+    return {"spec": spec, "source": str(path), "times": times, "eta": eta, "mass": mass, "runup": runup,
+            "progress": progress}
+
+
+def _pct(v):
+    return None if v is None else round(100.0 * v, 3)
+
+
+def summarise(run: dict) -> dict:
+    """The figures of one loaded run (see the module docstring)."""
+    spec, times, eta = run["spec"], run["times"], run["eta"]
+    out = {"case": spec.name, "dx": spec.resolution.dx, "source": run["source"], **run["progress"]}
+    if times.size == 0:
+        out["reason"] = "no gauge samples yet"
+        return out
+    a = analyse(spec, times, eta, run["mass"])
+    for k in ("mae_a", "mae_p"):
+        out[k + "_pct"] = _pct(a.get(k))
+    for k in ("n_extrema", "wave_height_m", "wave_height_ref_m", "reflection_coefficient",
+              "water_level_drift_m", "mass_change_rel", "mae_a_reason"):
+        if a.get(k) is not None:
+            out[k] = a[k]
+    if spec.scene != "still_water" and spec.gauges:
+        ref = reference_series(spec, times)
+        split = {}
+        for g, gauge in enumerate(spec.gauges):
+            win = analysis_window(spec, gauge.x)
+            win = (win[0], min(win[1], float(times[-1])))
+            if win[1] - win[0] < 2 * spec.wave.period:
+                continue
+            e = metrics.extrema_errors(times, eta[:, g], ref[:, g], spec.wave.height, spec.wave.period, window=win)
+            split[gauge.name] = {kind: {"n": v["n"], "amplitude_pct": _pct(v["amplitude"]),
+                                        "amplitude_abs_pct": _pct(v["amplitude_abs"]),
+                                        "time_pct_T": _pct(v["time"]), "time_abs_pct_T": _pct(v["time_abs"])}
+                                 for kind, v in e.items()}
+            split[gauge.name]["window_s"] = [round(win[0], 3), round(win[1], 3)]
+        out["extrema"] = split
+    if run["runup"] is not None and spec.beach is not None:
+        from validation.beach import runup_keys
+
+        r = runup_keys(spec, run["runup"])
+        for k in ("runup_m", "runup_ratio", "runup_raw_m", "runup_periods", "runup_window_s", "runup_maxima_m",
+                  "runup_hunt_m", "runup_m_reason"):
+            if r.get(k) is not None:
+                out[k] = r[k]
+    return out
+
+
+def _clean(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    return v
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("--checkpoint", action="store_true", help="read the checkpoint even where gauges.nc exists")
+    args = ap.parse_args(argv)
+    rc = 0
+    for d in args.runs:
+        try:
+            info = summarise(load_run(d, prefer_checkpoint=args.checkpoint))
+        except (FileNotFoundError, ValueError, KeyError) as e:
+            print(f"error: {d}: {e}", file=sys.stderr)
+            rc = 2
+            continue
+        print(json.dumps(_clean({"run": str(d), **info})))
+    return rc
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
