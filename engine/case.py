@@ -113,8 +113,10 @@ class NumericsSpec(_Strict):
     lost_particles_allowed: Annotated[int, Field(ge=0)] | None = None
     # a tank closed at the far end (a beach) must carry the wave's Stokes transport back: true adds
     # the return current -g H^2 / (8 c d) (ramped as H^2) to the inflow's prescribed u and to R1's
-    # target. Off by default: measured only at dx0 = 0.04 m so far (docs/beach.md)
-    return_current: bool = False
+    # target. null (default): on where the tank has an inflow open zone and no outflow (a beach:
+    # paper-beach at dx0 = 0.04 m gained mass nine times as fast without it; at 0.02 m with it the
+    # level drifted 0.031 H over 20 periods, docs/beach.md), off elsewhere
+    return_current: bool | None = None
     # relaxation zones blend u with weight a_r(chi) (method.md section 4) applied as a_r^(N dt / T):
     # as strong per unit time as one blend every T/N, whatever dt is. null blends literally once per
     # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid
@@ -132,8 +134,10 @@ class NumericsSpec(_Strict):
     # the ghosts' velocity (method.md section 3): `free_slip` mirrors the normal component only
     # (u_g = u_m - 2 (u_m.n) n); `no_slip` gives the viscous term u_g = -u_m, so it drags the fluid
     # next to every wall, the beach's slope included, while continuity keeps the free-slip velocity
-    # (Marrone et al. 2011; docs/beach.md, session 9: the beach's run-up)
-    wall_slip: Literal["free_slip", "no_slip"] = "free_slip"
+    # (Marrone et al. 2011). null (default): `no_slip` on `scene: beach`, whose frictionless slope let
+    # the swash run up 1.28 x Hunt (no slip: RUNUP, paper-beach at dx0 = 0.02 m over 20 periods,
+    # docs/beach.md), `free_slip` elsewhere (the wave tanks' bottom and walls)
+    wall_slip: Literal["free_slip", "no_slip"] | None = None
 
 
 def _check_name(v: str) -> str:

@@ -179,7 +179,7 @@ class Simulation:
         self.alpha, self.delta, self.cfl = num.alpha, num.delta, num.cfl
         self.dt_fixed = num.dt
         self.no_penetration = (spec.scene == "beach") if num.no_penetration is None else num.no_penetration
-        self.no_slip = num.wall_slip == "no_slip"
+        self.no_slip = (spec.scene == "beach") if num.wall_slip is None else num.wall_slip == "no_slip"
         # the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts); ghosts never move
         self.visc_ug = np.zeros(max(sc.ng, 1))
         self.visc_wg = np.zeros(max(sc.ng, 1))
@@ -501,6 +501,7 @@ class Simulation:
             n_particles=np.array(s["n"]), max_speed=np.array(s["umax"]),
             timings=dict(self.timings),
             extra={**(self.boundary.report() if self.boundary is not None else {}),
+                   "wall_slip": "no_slip" if self.no_slip else "free_slip",
                    **({"wall_corrections": self.wall_corrections} if self.no_penetration else {}),
                    **({"particles_lost": self.particles_lost} if self.lost_allowed else {})},
         )

@@ -192,3 +192,16 @@ def test_return_current_of_a_closed_tank_enters_the_inflow_and_r1():
     r1[ng:] = (kind[ng:] == 0) & (x[ng:] > 0.0) & (x[ng:] < 0.5 * L)
     d = u_on[r1] - u_off[r1]
     assert r1.sum() > 50 and np.all(d < 0.0) and np.all(d >= u_r - 1e-12)  # (1 - a) U_r, 0 < 1 - a <= 1
+
+
+@pytest.mark.parametrize("case,over,slip,current", [
+    ("paper-beach", {}, True, True),  # the beach's defaults: a no-slip slope and the return current
+    ("paper-beach", {"numerics.wall_slip": "free_slip", "numerics.return_current": False}, False, False),
+    ("paper-stokes", {}, False, False),  # a tank open at both ends: neither
+    ("paper-stokes", {"numerics.wall_slip": "no_slip", "numerics.return_current": True}, True, False),
+])
+def test_the_beach_defaults_resolve_per_scene(case, over, slip, current):
+    sim = Simulation(builtin_spec(case, {"resolution.dx": 0.04, **over}))
+    assert sim.no_slip is slip
+    assert (sim.boundary.u_return < 0.0) is current and (sim.boundary.u_return == 0.0) is (not current)
+    assert sim.spec.numerics.wall_slip == over.get("numerics.wall_slip")  # the case keeps what was given

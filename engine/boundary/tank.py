@@ -83,9 +83,11 @@ class WaveBoundary:
         # the mass enters at the boundary itself; a closed tank (relaxation_only) conserves its mass
         self.level = None
         self.u_in = self.u_out = 0.0  # uniform currents added to the prescribed velocity, +x
-        # the return current of a tank closed at the far end (numerics.return_current), full value
+        # the return current of a tank closed at the far end (numerics.return_current, null: on there),
+        # full value
         self.u_return = 0.0
-        if spec.numerics.return_current and self.inflow and not self.outflow:
+        closed_far_end = bool(self.inflow) and not self.outflow
+        if closed_far_end and spec.numerics.return_current is not False:
             self.u_return = mass_transport_velocity(w.height, w.period, self.d, sim.gravity)
         n_ctl = spec.numerics.level_control_periods
         if n_ctl is not None and (self.inflow or self.outflow):
