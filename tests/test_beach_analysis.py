@@ -207,8 +207,12 @@ def test_beach_metrics_from_a_synthetic_record():
     rec.noise.append({"t": 39.0, "n": 100, "std": 0.03, "std_hf": 0.01, "mean": 0.0, "std_linear": 0.02})
     rec.noise.append({"t": 39.5, "n": 100, "std": 0.04, "std_hf": 0.01, "mean": 0.0, "std_linear": 0.02})
     h1 = metrics.linear_shoaling_height(H, T, 0.7, 0.7 - 1.02 * spec.beach.slope)
-    eta = np.stack([0.5 * h1 * np.cos(2 * math.pi * t / T), 0.6 * H * np.cos(2 * math.pi * t / T)], axis=1)
+    eta = np.stack([0.5 * h1 * np.cos(2 * math.pi * t / T) - 0.003, 0.6 * H * np.cos(2 * math.pi * t / T)], axis=1)
     m = beach_metrics(spec, rec, t, eta, floor=0.01)
+    assert m["mean_level_G1_m"] == pytest.approx(-0.003, abs=1e-4)  # over the steady window's whole periods
+    assert m["setdown_G1_m"] == pytest.approx(metrics.wave_setdown(h1, T, 0.7 - 1.02 * spec.beach.slope), rel=2e-3)
+    net = ((-0.003 - m["setdown_G1_m"]) + (m["mean_level_G2_m"] - m["setdown_G2_m"])) / 2
+    assert m["water_level_drift_net_m"] == pytest.approx(net, rel=1e-9) and m["setdown_G2_m"] < m["setdown_G1_m"] < 0
     # the running median of 5 samples lowers a cosine's peak to its value one sample away:
     # A (1 - cos(2 pi 0.02 / T)) = 0.27 mm here; the raw series keeps it exactly
     assert m["runup_m"] == pytest.approx(0.8 * hunt * math.cos(2 * math.pi * 0.02 / T), rel=1e-6)

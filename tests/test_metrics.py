@@ -271,3 +271,14 @@ def test_linear_shoaling_height():
     assert metrics.linear_shoaling_height(h0, T2, 1000.0, 0.7) == pytest.approx(0.16, rel=1e-9)
     # shoaling into shallower water on a beach first lowers then raises the height
     assert metrics.linear_shoaling_height(0.16, T2, 0.7, 0.1) > 0.16
+
+
+def test_wave_setdown_tends_to_the_shallow_water_limit_and_vanishes_in_deep_water():
+    # kh -> 0: -H^2 / (16 h); kh large: exponentially small
+    h, H = 0.05, 0.01
+    assert metrics.wave_setdown(H, 20.0, h) == pytest.approx(-H ** 2 / (16 * h), rel=2e-3)
+    assert abs(metrics.wave_setdown(0.1, 1.0, 50.0)) < 1e-12
+    # paper-beach's G1 (h = 0.53 m, T = 2 s) for a 0.17 m wave: about -2.3 mm
+    k = waves.wavenumber(2.0, 0.53)
+    assert metrics.wave_setdown(0.17, 2.0, 0.53) == pytest.approx(-0.17 ** 2 * k / (8 * math.sinh(2 * k * 0.53)))
+    assert -2.6e-3 < metrics.wave_setdown(0.17, 2.0, 0.53) < -2.0e-3

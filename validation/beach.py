@@ -454,6 +454,11 @@ def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None
                 hgt = metrics.wave_height(times, eta[:, gi], window=win)
                 out[f"wave_height_{label}_m"] = None if not math.isfinite(hgt) else hgt
                 out[f"wave_height_{label}_window_s"] = list(win)
+                # the mean level over the window's whole periods, counted back from its end (the wave's
+                # set-down is in it)
+                t0 = win[1] - math.floor((win[1] - win[0]) / T + 1e-9) * T
+                sel = (times >= t0) & (times < win[1])
+                out[f"mean_level_{label}_m"] = float(np.nanmean(eta[sel, gi]))
             else:
                 out[f"wave_height_{label}_m_reason"] = "steady window shorter than two periods"
             d_g = lay.depth_at(xg)
@@ -463,6 +468,17 @@ def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None
                                                                             spec.water_depth, d_g)
             if out.get(f"wave_height_{label}_m") is not None and out.get(f"shoaling_{label}_m"):
                 out[f"wave_height_{label}_ratio"] = out[f"wave_height_{label}_m"] / out[f"shoaling_{label}_m"]
+            if out.get(f"wave_height_{label}_m") is not None and d_g > 0:
+                # radiation-stress set-down of the measured wave at the gauge's depth, to read the mean
+                # level against (water_level_drift_m counts it as drift)
+                out[f"setdown_{label}_m"] = metrics.wave_setdown(out[f"wave_height_{label}_m"], T, d_g)
+        # the level at the slope gauges less the set-down their measured wave explains: what of
+        # water_level_drift_m is not the wave's physics (paper-beach at 0.02 m: G2's mean level -11.6 mm
+        # against a set-down of -11.7 mm)
+        net = [out[f"mean_level_{g}_m"] - out[f"setdown_{g}_m"] for g in ("G1", "G2")
+               if out.get(f"mean_level_{g}_m") is not None and out.get(f"setdown_{g}_m") is not None]
+        if net:
+            out["water_level_drift_net_m"] = float(np.mean(net))
     else:
         for k in ("runup_hunt_m", "runup_ratio", "wave_height_G1_m", "wave_height_G2_m", "shoaling_G1_m"):
             out[f"{k}_reason"] = "no wave (still water)" if lay.toe_x is not None else "no slope in this scene"

@@ -463,6 +463,16 @@ def linear_shoaling_height(height, period, depth_from, depth_to):
     return float(height) * math.sqrt(cg1 / cg2)
 
 
+def wave_setdown(height, period, depth):
+    """Mean water level (m, negative: below still water) under a progressive wave of this height at this
+    depth, from radiation stress on a gently sloping bottom seaward of breaking (Longuet-Higgins &
+    Stewart 1964): eta_bar = -H^2 k / (8 sinh 2kh), with k from linear dispersion at the depth.
+    In shallow water it tends to -H^2 / (16 h)."""
+    _require_positive(height=height, period=period, depth=depth)
+    k = waves.wavenumber(period, depth)
+    return -float(height) ** 2 * k / (8.0 * math.sinh(2.0 * k * float(depth)))
+
+
 def hunt_runup(height, period, slope, depth=None):
     """Hunt (1959) run-up on a smooth impermeable plane slope: R = H0 xi0.
 

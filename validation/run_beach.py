@@ -64,7 +64,8 @@ def checks(spec, beach: dict, still: dict | None) -> dict:
                  "duration_s": spec.duration, "periods": spec.duration / spec.wave.period}
     for key in ("runup_m", "runup_max_m", "runup_particle_m", "runup_hunt_m", "runup_hunt_toe_m", "runup_ratio",
                 "runup_ratio_toe", "iribarren_h0", "wave_height_G1_m", "shoaling_G1_m", "wave_height_G1_ratio",
-                "wave_height_G2_m", "shoaling_G2_m", "water_level_drift_m", "boundary_pressure_noise",
+                "wave_height_G2_m", "shoaling_G2_m", "water_level_drift_m", "water_level_drift_net_m",
+                "mean_level_G1_m", "setdown_G1_m", "mean_level_G2_m", "setdown_G2_m", "boundary_pressure_noise",
                 "boundary_pressure_noise_hf", "boundary_pressure_noise_linear", "slope_particles_behind",
                 "wall_time_s", "particles"):
         res[key] = beach.get(key)
@@ -85,6 +86,9 @@ def checks(spec, beach: dict, still: dict | None) -> dict:
         "runup_within_25pct_of_hunt": within(res["runup_ratio"], RUNUP_TOLERANCE),
         "G1_within_10pct_of_shoaling": within(res["wave_height_G1_ratio"], SHOALING_TOLERANCE),
         "drift_below_0.05H": None if drift is None else abs(drift) < DRIFT_FRACTION * H,
+        # the same less the set-down of the measured wave at G1 and G2 (physics, not drift)
+        "net_drift_below_0.05H": (None if res["water_level_drift_net_m"] is None
+                                  else abs(res["water_level_drift_net_m"]) < DRIFT_FRACTION * H),
         "no_particle_behind_slope": None if res["slope_particles_behind"] is None else res["slope_particles_behind"] == 0,
     }
     return res
@@ -112,7 +116,9 @@ def report(r: dict) -> str:
         f"  G1 height {_fmt(r['wave_height_G1_m'], ' m')} vs linear shoaling {_fmt(r['shoaling_G1_m'], ' m')}"
         f" (ratio {_fmt(r['wave_height_G1_ratio'])}); G2 {_fmt(r['wave_height_G2_m'], ' m')} vs "
         f"{_fmt(r['shoaling_G2_m'], ' m')}",
-        f"  water-level drift {_fmt(r['water_level_drift_m'], ' m')}",
+        f"  water-level drift {_fmt(r['water_level_drift_m'], ' m')}; less the set-down of the measured wave "
+        f"{_fmt(r['water_level_drift_net_m'], ' m')} (mean level G1 {_fmt(r['mean_level_G1_m'], ' m')}, set-down "
+        f"{_fmt(r['setdown_G1_m'], ' m')}; G2 {_fmt(r['mean_level_G2_m'], ' m')}, {_fmt(r['setdown_G2_m'], ' m')})",
         f"  boundary pressure noise {_fmt(r['boundary_pressure_noise'])} rho0 g H (still-water floor "
         f"{_fmt(r.get('boundary_pressure_noise_floor'))}; a noise-free linear wave gives "
         f"{_fmt(r['boundary_pressure_noise_linear'])}); particle-scale part {_fmt(r['boundary_pressure_noise_hf'])}"

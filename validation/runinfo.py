@@ -11,8 +11,8 @@ reads the checkpoint even where gauges.nc exists.
 Printed as one JSON object per run: the time reached, steps, wall time and particle-steps/s (checkpoint
 only), the summary's wave metrics (validation.analysis.analyse), MAE_a and MAE_p split into crests and
 troughs with their signs (validation.metrics.extrema_errors, in % of H/2 and of T), and for a beach the
-run-up keys (validation.beach.runup_keys) from runup.csv or the checkpoint's run-up record. Nothing is
-written.
+run-up, the slope gauges' heights and mean levels with the set-down beside them (validation.beach.
+beach_metrics) from runup.csv or the checkpoint's run-up record. Nothing is written.
 """
 
 from __future__ import annotations
@@ -119,14 +119,22 @@ def summarise(run: dict) -> dict:
             split[gauge.name]["window_s"] = [round(win[0], 3), round(win[1], 3)]
         out["extrema"] = split
     if run["runup"] is not None and spec.beach is not None:
-        from validation.beach import runup_keys
+        from validation.beach import BeachRecord, beach_metrics
 
-        r = runup_keys(spec, run["runup"])
-        for k in ("runup_m", "runup_ratio", "runup_raw_m", "runup_periods", "runup_window_s", "runup_maxima_m",
-                  "runup_hunt_m", "runup_m_reason"):
+        rec = BeachRecord()
+        for k, v in run["runup"].items():
+            setattr(rec, k, v.tolist())
+        r = beach_metrics(spec, rec, times, eta)
+        for k in BEACH_KEYS:
             if r.get(k) is not None:
                 out[k] = r[k]
     return out
+
+
+BEACH_KEYS = ("runup_m", "runup_ratio", "runup_raw_m", "runup_periods", "runup_window_s", "runup_maxima_m",
+              "runup_hunt_m", "runup_m_reason", "wave_height_G1_m", "shoaling_G1_m", "wave_height_G1_ratio",
+              "mean_level_G1_m", "setdown_G1_m", "wave_height_G2_m", "mean_level_G2_m", "setdown_G2_m",
+              "water_level_drift_net_m")
 
 
 def _clean(v):

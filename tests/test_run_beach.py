@@ -1,0 +1,19 @@
+"""validation.run_beach's checks and report on a summary (no run)."""
+
+from engine.cases import builtin_spec
+from validation.run_beach import checks, report
+
+
+def test_checks_judge_the_drift_with_and_without_the_setdown():
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04})
+    H = spec.wave.height
+    summary = {"status": "completed", "dx": 0.04, "runup_ratio": 0.9, "wave_height_G1_ratio": 1.05,
+               "water_level_drift_m": -0.06 * H, "water_level_drift_net_m": -0.01 * H,
+               "slope_particles_behind": 0}
+    r = checks(spec, summary, {"boundary_pressure_noise": 0.01, "status": "completed"})
+    assert r["pass"]["drift_below_0.05H"] is False and r["pass"]["net_drift_below_0.05H"] is True
+    assert r["pass"]["runup_within_25pct_of_hunt"] is True and r["pass"]["no_divergence"] is True
+    text = report(r)
+    assert "less the set-down" in text and "n/a" in text  # keys the summary lacks print as n/a
+    r2 = checks(spec, {"status": "diverged"}, None)
+    assert r2["pass"]["net_drift_below_0.05H"] is None and r2["pass"]["no_divergence"] is False
