@@ -135,7 +135,7 @@ class NumericsSpec(_Strict):
     # (u_g = u_m - 2 (u_m.n) n); `no_slip` gives the viscous term u_g = -u_m, so it drags the fluid
     # next to every wall, the beach's slope included, while continuity keeps the free-slip velocity
     # (Marrone et al. 2011). null (default): `no_slip` on `scene: beach`, whose frictionless slope let
-    # the swash run up 1.28 x Hunt (no slip: RUNUP, paper-beach at dx0 = 0.02 m over 20 periods,
+    # the swash run up 1.28 x Hunt (no slip: 0.94 x, paper-beach at dx0 = 0.02 m over 20 periods,
     # docs/beach.md), `free_slip` elsewhere (the wave tanks' bottom and walls)
     wall_slip: Literal["free_slip", "no_slip"] | None = None
 
