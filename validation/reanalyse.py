@@ -34,8 +34,9 @@ RUNUP_KEYS = ("runup_m", "runup_max_m", "runup_raw_m", "runup_raw_max_m", "runup
               "runup_ratio", "runup_ratio_toe", "runup_maxima_m", "runup_periods", "runup_window_s", "runup_method")
 
 
-def reanalyse(run_dir: Path) -> dict:
-    """{"case", "window", "stored": {...}, "now": {...}} for one run directory."""
+def read_run(run_dir: Path) -> tuple[CaseSpec, np.ndarray, np.ndarray, np.ndarray]:
+    """(spec, times, eta (time, gauge), fluid mass (empty before session 5)) of a finished run's
+    case.yaml and gauges.nc."""
     import xarray as xr
 
     spec = CaseSpec.model_validate(yaml.safe_load((run_dir / "case.yaml").read_text()))
@@ -43,6 +44,12 @@ def reanalyse(run_dir: Path) -> dict:
         times = np.asarray(ds["time"].values, dtype=np.float64)
         eta = np.asarray(ds["eta"].values, dtype=np.float64).reshape(times.size, -1)
         mass = np.asarray(ds["fluid_mass"].values, dtype=np.float64) if "fluid_mass" in ds else np.zeros(0)
+    return spec, times, eta, mass
+
+
+def reanalyse(run_dir: Path) -> dict:
+    """{"case", "window", "stored": {...}, "now": {...}} for one run directory."""
+    spec, times, eta, mass = read_run(run_dir)
     now = analyse(spec, times, eta, mass)
     runup: tuple = ()
     if spec.beach is not None and (run_dir / "runup.csv").exists():  # the run-up of a beach run

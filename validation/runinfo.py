@@ -24,11 +24,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from engine.case import CaseSpec
 from validation import metrics
 from validation.analysis import analyse, analysis_window, reference_series
+from validation.reanalyse import read_run
 
 CHECKPOINT = "checkpoint.npz"
 RECORD_PREFIX = "record.beach."
@@ -42,13 +42,7 @@ def load_run(run_dir: Path, prefer_checkpoint: bool = False) -> dict:
         return _from_checkpoint(ck)
     if not finished:
         raise FileNotFoundError(f"{run_dir}: neither case.yaml with gauges.nc nor {CHECKPOINT}")
-    import xarray as xr
-
-    spec = CaseSpec.model_validate(yaml.safe_load((run_dir / "case.yaml").read_text()))
-    with xr.open_dataset(run_dir / "gauges.nc", decode_times=False) as ds:
-        times = np.asarray(ds["time"].values, dtype=np.float64)
-        eta = np.asarray(ds["eta"].values, dtype=np.float64).reshape(times.size, -1)
-        mass = np.asarray(ds["fluid_mass"].values, dtype=np.float64) if "fluid_mass" in ds else np.zeros(0)
+    spec, times, eta, mass = read_run(run_dir)
     runup = None
     if spec.beach is not None and (run_dir / "runup.csv").exists():
         from validation.beach import read_runup_csv
