@@ -56,6 +56,14 @@ def _tail_window(spec: CaseSpec, t_end: float) -> tuple[float, float]:
     return (max(t_end - span, 0.0), t_end + 1e-9)
 
 
+def gauge_window(spec: CaseSpec, x_gauge: float, t_end: float) -> tuple[float, float] | None:
+    """The analysis window of a gauge cut at t_end (a run that stopped early, or one still running is
+    analysed up to its end); None when less than two periods of it are left."""
+    win = analysis_window(spec, x_gauge)
+    win = (win[0], min(win[1], t_end))
+    return None if win[1] - win[0] < 2 * spec.wave.period else win
+
+
 def analyse(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, mass: np.ndarray) -> dict:
     out: dict = {k: None for k in METRIC_KEYS}
     eta_ref = reference_series(spec, times)
@@ -73,9 +81,8 @@ def analyse(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, mass: np.ndarray
     w = spec.wave
     per_gauge = []
     for g, gauge in enumerate(spec.gauges):
-        win = analysis_window(spec, gauge.x)
-        win = (win[0], min(win[1], t_end))  # a run that stopped early is analysed up to its end
-        if win[1] - win[0] < 2 * w.period:
+        win = gauge_window(spec, gauge.x, t_end)
+        if win is None:
             per_gauge.append(None)
             continue
         r = metrics.mae(times, eta[:, g], eta_ref[:, g], w.height, w.period, window=win)

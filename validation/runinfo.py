@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -27,15 +26,16 @@ import numpy as np
 
 from engine.case import CaseSpec
 from validation import metrics
-from validation.analysis import analyse, analysis_window, reference_series
+from validation.analysis import analyse, gauge_window, reference_series
 from validation.reanalyse import read_run
+from validation.report import jsonable
 
 CHECKPOINT = "checkpoint.npz"
 RECORD_PREFIX = "record.beach."
 
 
 def load_run(run_dir: Path, prefer_checkpoint: bool = False) -> dict:
-    """{"spec", "source", "times", "eta", "mass", "runup" (arrays or None), "progress" (dict)}."""
+    """{"spec", "source", "times", "eta", "mass", "beach" (a BeachRecord or None), "progress" (dict)}."""
     ck = run_dir / CHECKPOINT
     finished = (run_dir / "case.yaml").exists() and (run_dir / "gauges.nc").exists()
     if ck.exists() and (prefer_checkpoint or not finished):
@@ -43,17 +43,19 @@ def load_run(run_dir: Path, prefer_checkpoint: bool = False) -> dict:
     if not finished:
         raise FileNotFoundError(f"{run_dir}: neither case.yaml with gauges.nc nor {CHECKPOINT}")
     spec, times, eta, mass = read_run(run_dir)
-    runup = None
+    beach = None
     if spec.beach is not None and (run_dir / "runup.csv").exists():
-        from validation.beach import read_runup_csv
+        from validation.beach import BeachRecord, read_runup_csv
 
-        runup = read_runup_csv(run_dir / "runup.csv")
+        beach = BeachRecord()
+        for k, v in read_runup_csv(run_dir / "runup.csv").items():
+            setattr(beach, k, v.tolist())
     progress = {}
     if (run_dir / "summary.json").exists():
         s = json.loads((run_dir / "summary.json").read_text())
         progress = {k: s.get(k) for k in ("status", "t_end", "steps", "wall_time_s", "particle_steps_per_s")}
     return {"spec": spec, "source": "gauges.nc", "times": times, "eta": eta, "mass": mass,
-            "runup": runup, "progress": progress}
+            "beach": beach, "progress": progress}
 
 
 def _from_checkpoint(path: Path) -> dict:
@@ -63,11 +65,12 @@ def _from_checkpoint(path: Path) -> dict:
     times = np.asarray(st["samples.t"], dtype=np.float64)
     eta = np.asarray(st["samples.eta"], dtype=np.float64).reshape(times.size, -1)
     mass = np.asarray(st["samples.mass"], dtype=np.float64)
-    runup = None
-    if RECORD_PREFIX + "runup_t" in st:
+    beach = None
+    if RECORD_PREFIX + "runup_t" in st:  # the beach observers' record (BeachRecord.state)
         from validation.beach import BeachRecord
 
-        runup = {k: np.asarray(st[RECORD_PREFIX + k], dtype=np.float64) for k in BeachRecord.SERIES}
+        beach = BeachRecord()
+        beach.load_state({k[len(RECORD_PREFIX):]: v for k, v in st.items() if k.startswith(RECORD_PREFIX)})
     wall = float(st["wall_time_s"])
     steps = int(st["steps"])
     n_sum = float(st["n_sum"])
@@ -75,7 +78,7 @@ def _from_checkpoint(path: Path) -> dict:
                 "wall_time_s": wall, "particles": int(st["n"]), "numba_threads": int(st["numba_threads"]),
                 "particle_steps_per_s": n_sum / wall if wall > 0 else None,
                 "wall_s_per_simulated_s": wall / float(st["t"]) if float(st["t"]) > 0 else None}
-    return {"spec": spec, "source": str(path), "times": times, "eta": eta, "mass": mass, "runup": runup,
+    return {"spec": spec, "source": str(path), "times": times, "eta": eta, "mass": mass, "beach": beach,
             "progress": progress}
 
 
@@ -101,9 +104,8 @@ def summarise(run: dict) -> dict:
         ref = reference_series(spec, times)
         split = {}
         for g, gauge in enumerate(spec.gauges):
-            win = analysis_window(spec, gauge.x)
-            win = (win[0], min(win[1], float(times[-1])))
-            if win[1] - win[0] < 2 * spec.wave.period:
+            win = gauge_window(spec, gauge.x, float(times[-1]))
+            if win is None:
                 continue
             e = metrics.extrema_errors(times, eta[:, g], ref[:, g], spec.wave.height, spec.wave.period, window=win)
             split[gauge.name] = {kind: {"n": v["n"], "amplitude_pct": _pct(v["amplitude"]),
@@ -112,13 +114,10 @@ def summarise(run: dict) -> dict:
                                  for kind, v in e.items()}
             split[gauge.name]["window_s"] = [round(win[0], 3), round(win[1], 3)]
         out["extrema"] = split
-    if run["runup"] is not None and spec.beach is not None:
-        from validation.beach import BeachRecord, beach_metrics
+    if run["beach"] is not None and spec.beach is not None:
+        from validation.beach import beach_metrics
 
-        rec = BeachRecord()
-        for k, v in run["runup"].items():
-            setattr(rec, k, v.tolist())
-        r = beach_metrics(spec, rec, times, eta)
+        r = beach_metrics(spec, run["beach"], times, eta)
         for k in BEACH_KEYS:
             if r.get(k) is not None:
                 out[k] = r[k]
@@ -129,16 +128,6 @@ BEACH_KEYS = ("runup_m", "runup_ratio", "runup_raw_m", "runup_periods", "runup_w
               "runup_hunt_m", "runup_m_reason", "wave_height_G1_m", "shoaling_G1_m", "wave_height_G1_ratio",
               "mean_level_G1_m", "setdown_G1_m", "wave_height_G2_m", "mean_level_G2_m", "setdown_G2_m",
               "water_level_drift_net_m")
-
-
-def _clean(v):
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    return v
 
 
 def main(argv=None) -> int:
@@ -154,7 +143,7 @@ def main(argv=None) -> int:
             print(f"error: {d}: {e}", file=sys.stderr)
             rc = 2
             continue
-        print(json.dumps(_clean({"run": str(d), **info})))
+        print(json.dumps(jsonable({"run": str(d), **info})))
     return rc
 
 
