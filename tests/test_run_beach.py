@@ -1,7 +1,8 @@
 """validation.run_beach's checks and report on a summary (no run)."""
 
 from engine.cases import builtin_spec
-from validation.run_beach import checks, report
+from validation.beach import still_water_companion
+from validation.run_beach import beach_spec, checks, main, report
 
 
 def test_checks_judge_the_drift_with_and_without_the_setdown():
@@ -17,3 +18,18 @@ def test_checks_judge_the_drift_with_and_without_the_setdown():
     assert "less the set-down" in text and "n/a" in text  # keys the summary lacks print as n/a
     r2 = checks(spec, {"status": "diverged"}, None)
     assert r2["pass"]["net_drift_below_0.05H"] is None and r2["pass"]["no_divergence"] is False
+
+
+def test_set_overrides_reach_the_beach_and_its_still_water_floor(tmp_path, capsys):
+    spec = beach_spec(0.04, 2, False, {"numerics.dt": None, "numerics.cfl": 0.15})
+    assert spec.numerics.dt is None and spec.numerics.cfl == 0.15 and spec.duration == 2 * spec.wave.period
+    assert beach_spec(0.04, 2, False).numerics.dt == 1e-4  # the paper's fixed step otherwise
+    floor = still_water_companion(spec)
+    assert floor.numerics.dt is None and floor.numerics.cfl == 0.15
+    # bad input: exit 2 with one line naming the key, nothing run, nothing written
+    out = tmp_path / "b"
+    assert main(["--dx", "0.04", "--set", "numerics.cfl=-1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "numerics.cfl" in err[0] and not out.exists()
+    assert main(["--set", "duration=3", "--out", str(out)]) == 2
+    assert "--periods" in capsys.readouterr().err and not out.exists()

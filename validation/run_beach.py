@@ -3,14 +3,15 @@
     python -m validation.run_beach --dx 0.02 --out runs/beach-0.02      # 20 periods
     python -m validation.run_beach --dx 0.01 --out runs/beach-0.01
     python -m validation.run_beach --coarse --out runs/beach-coarse     # CI-sized
+    python -m validation.run_beach --dx 0.02 --set numerics.dt=null      # the CFL step, not 1e-4 s
 
 It drives the product the way a user does -- `wavetank run <case> --snapshots`
 (python -m service.cli) in a subprocess -- once for paper-beach at the given
 dx and once for its still-water companion (validation.beach.still_water_companion:
 the same depth, slope, toe and dx, closed, at rest) whose pressure-noise
-figure is the floor. Running the CLI rather than importing the runner keeps
-validation/ below workflows/ and service/ in the import layers, and checks
-exactly the path whose outputs the numbers come from. Each run writes its
+figure is the floor. Running the CLI rather than importing the runner checks
+exactly the path whose outputs the numbers come from; of workflows/ this driver
+script uses only the `--set` parser (workflows.specs.parse_sets). Each run writes its
 directory (summary.json, gauges.nc, case.yaml, runup.csv, snapshots/ with
 pressure.png and the VTK series); this script adds beach_validation.json
 and prints the figures of issue 4's "What it must show".
@@ -27,17 +28,21 @@ from pathlib import Path
 
 from engine.cases import builtin_spec
 from validation.beach import shoreline_x, steady_start, still_water_companion
+from workflows.specs import SpecError, parse_sets
 
 RUNUP_TOLERANCE = 0.25  # |R / R_Hunt - 1|
 SHOALING_TOLERANCE = 0.10  # |H_G1 / H_shoal - 1|
 DRIFT_FRACTION = 0.05  # |drift| / H
 
 
-def beach_spec(dx: float, periods: float | None, coarse: bool):
-    """paper-beach at dx for `periods` wave periods (default 20; coarse: three steady periods)."""
+def beach_spec(dx: float, periods: float | None, coarse: bool, sets: dict | None = None):
+    """paper-beach at dx for `periods` wave periods (default 20; coarse: three steady periods), with
+    the case's own overrides `sets` ({dotted key: value}, as `--set`) applied last but for duration.
+    The still-water companion is built from this spec, so it shares the overrides' numerics."""
     over: dict = {"resolution.dx": dx}
     if coarse:
         over.update({"numerics.dt": None, "wave.ramp_periods": 1})
+    over.update(sets or {})
     base = builtin_spec("paper-beach", over)
     T = base.wave.period
     if periods is None:
@@ -139,9 +144,19 @@ def main(argv: list[str] | None = None) -> int:
                                                            "three steady periods at the shoreline")
     ap.add_argument("--floor-periods", type=float, default=4, help="length of the still-water run (periods)")
     ap.add_argument("--no-floor", action="store_true", help="skip the still-water companion run")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a case key of paper-beach, e.g. numerics.dt=null (repeatable; "
+                         "use --dx and --periods for those two)")
     args = ap.parse_args(argv)
     dx = args.dx if args.dx is not None else (0.04 if args.coarse else 0.02)
-    spec = beach_spec(dx, args.periods, args.coarse)
+    try:
+        sets = parse_sets(args.set)
+        if {"resolution.dx", "duration"} & set(sets):
+            raise SpecError("--set resolution.dx / duration: use --dx and --periods")
+        spec = beach_spec(dx, args.periods, args.coarse, sets)
+    except (SpecError, ValueError) as e:
+        print(f"run_beach: {str(e).splitlines()[0]}", file=sys.stderr)
+        return 2
     out = Path(args.out or f"runs/beach-{dx:g}")
     out.mkdir(parents=True, exist_ok=True)
     beach_case = out / "paper-beach.json"
