@@ -154,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         if {"resolution.dx", "duration"} & set(sets):
             raise SpecError("--set resolution.dx / duration: use --dx and --periods")
         spec = beach_spec(dx, args.periods, args.coarse, sets)
-    except (SpecError, ValueError) as e:
+    except ValueError as e:  # SpecError and the case validation's one-line errors
         print(f"run_beach: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2
     out = Path(args.out or f"runs/beach-{dx:g}")
