@@ -97,10 +97,14 @@ class BeachRecord:
         st["done"] = np.array(sorted(self.done), dtype=str)
         return st
 
-    def load_state(self, st: dict) -> None:
+    def set_series(self, series: dict) -> None:
+        """The run-up series from arrays keyed as SERIES (arrays(), a checkpoint, read_runup_csv)."""
         for k in self.SERIES:
-            vals = np.asarray(st[k], dtype=np.float64).tolist()
+            vals = np.asarray(series[k], dtype=np.float64).tolist()
             setattr(self, k, [int(v) for v in vals] if k == "n_below" else vals)
+
+    def load_state(self, st: dict) -> None:
+        self.set_series(st)
         self.noise = json.loads(str(np.asarray(st["noise_json"]).item()))
         self.done = {str(x) for x in np.atleast_1d(st["done"])} if np.size(st["done"]) else set()
 

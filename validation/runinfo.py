@@ -48,8 +48,7 @@ def load_run(run_dir: Path, prefer_checkpoint: bool = False) -> dict:
         from validation.beach import BeachRecord, read_runup_csv
 
         beach = BeachRecord()
-        for k, v in read_runup_csv(run_dir / "runup.csv").items():
-            setattr(beach, k, v.tolist())
+        beach.set_series(read_runup_csv(run_dir / "runup.csv"))
     progress = {}
     if (run_dir / "summary.json").exists():
         s = json.loads((run_dir / "summary.json").read_text())
