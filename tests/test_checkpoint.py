@@ -254,3 +254,62 @@ def test_beach_records_travel_in_the_checkpoint(tmp_path):
         plain_state[f"observer.{name}.next_time"] = sched.next_time
     with pytest.raises(ValueError, match="record"):
         check_compatible(sim3, plain_state)
+
+
+def test_a_run_with_snapshots_resumes_with_its_files(tmp_path):
+    """With snapshots (VTK every duration/10, three picture instants) the record carries the names of the
+    files written: a run resumed from a checkpoint taken after the first picture instant goes on numbering
+    the VTK files, reads the earlier picture snapshot back from its file, and ends with the uninterrupted
+    run's VTK series (names and times), VTK particles and picture snapshots."""
+    from workflows.beach_observers import attach_beach_observers, figure_times, write_beach_outputs
+    from workflows.snapshots import read_vtk
+
+    spec = builtin_spec("still-water", {"beach": {"slope": 1 / 6, "toe_distance": 0.5}, "duration": 1.0,
+                                        "resolution": {"dx": 0.025}, "gauges": [{"name": "flat", "x": 0.25}],
+                                        "probes": []})
+    assert figure_times(spec) == pytest.approx([0.72, 0.83, 0.94])
+    snaps = tmp_path / "snapshots"
+    sim = Simulation(spec)
+    rec = attach_beach_observers(sim, spec, snapshots=True, out_dir=snaps)
+    assert sim.resumable
+    saved: dict = {}
+    sim.add_checkpointer(0.78, lambda s: saved.setdefault("state", state_dict(s)))
+    full = sim.run()
+    assert full.status == "completed", full.reason
+    write_beach_outputs(rec, spec, tmp_path)
+    series = list(rec.vtk_series)
+    assert len(series) == 14  # t = 0, 0.1, ..., 1.0 and the three picture instants
+    vtk_full = {name: read_vtk(snaps / name) for name, _ in series}
+    fig_full = list(rec.figure_snapshots)
+    (tmp_path / "snapshots" / "pressure.png").unlink()
+
+    path = tmp_path / "checkpoint.npz"
+    checkpoints.write_checkpoint(path, saved["state"])
+    state = checkpoints.read_checkpoint(path)
+    # the files the uninterrupted run wrote after the checkpoint stand in for a killed session's
+    sim2 = Simulation(spec)
+    rec2 = attach_beach_observers(sim2, spec, snapshots=True, out_dir=snaps)
+    load_state(sim2, state)
+    assert 0.78 <= sim2.t < 0.79
+    assert rec2.figure_snapshots == [] and [Path(p).name for p in rec2.figure_files] == ["figure_0.npz"]
+    assert "beach_figure_0" in rec2.done and len(rec2.vtk_series) == 9  # 0 .. 0.7 and the picture at 0.72
+    resumed = sim2.run()
+    assert resumed.status == "completed", resumed.reason
+    written = write_beach_outputs(rec2, spec, tmp_path)
+    assert str(tmp_path / "snapshots" / "pressure.png") in written
+    assert [n for n, _ in rec2.vtk_series] == [n for n, _ in series]
+    assert np.allclose([t for _, t in rec2.vtk_series], [t for _, t in series], rtol=0, atol=1e-9)
+    series_file = json.loads((snaps / "particles.vtk.series").read_text())["files"]
+    assert [f["name"] for f in series_file] == [n for n, _ in series]
+    for name, _ in series:
+        a, b = vtk_full[name], read_vtk(snaps / name)
+        assert np.allclose(a["points"], b["points"], rtol=1e-6, atol=1e-7), name
+        assert np.allclose(a["arrays"]["pressure"], b["arrays"]["pressure"], rtol=1e-6, atol=1e-3), name
+    assert [s.t for s in rec2.figure_snapshots] == pytest.approx([s.t for s in fig_full], abs=1e-9)
+    for a, b in zip(fig_full, rec2.figure_snapshots):
+        assert a.n == b.n and np.allclose(a.x, b.x, rtol=1e-6, atol=1e-7) and np.allclose(a.p, b.p, atol=1e-3)
+    # a simulation without the snapshot observers refuses the checkpoint
+    sim3 = Simulation(spec)
+    attach_beach_observers(sim3, spec, snapshots=False)
+    with pytest.raises(ValueError, match="observer"):
+        check_compatible(sim3, state)

@@ -71,7 +71,9 @@ class BeachRecord:
     n_below: list = field(default_factory=list)
     noise: list = field(default_factory=list)  # dicts from pressure_noise(), with "t"
     figure_snapshots: list = field(default_factory=list)  # Snapshot objects for the picture
-    files: list = field(default_factory=list)  # paths written during the run (VTK)
+    figure_files: list = field(default_factory=list)  # the same snapshots as files (a resumed run reads them)
+    files: list = field(default_factory=list)  # paths written during the run (VTK, picture snapshots)
+    vtk_series: list = field(default_factory=list)  # (VTK file name, t) of the run's VTK files
     done: set = field(default_factory=set)  # names of the once-only observers that have acted
 
     def add_runup(self, t: float, sample) -> None:
@@ -90,11 +92,14 @@ class BeachRecord:
         return {k: np.asarray(getattr(self, k), dtype=np.float64) for k in self.SERIES}
 
     def state(self) -> dict:
-        """The record as arrays, for a checkpoint (Simulation.add_record); picture snapshots and
-        files are not included (a run that keeps them does not checkpoint)."""
+        """The record as arrays, for a checkpoint (Simulation.add_record). Of the snapshots it keeps
+        the names of the files written (the VTK series and the picture snapshots' files), not the
+        particles: a resumed run reads the picture snapshots back from figure_files."""
         st = dict(self.arrays())
         st["noise_json"] = np.array(json.dumps(self.noise))
         st["done"] = np.array(sorted(self.done), dtype=str)
+        st["snapshots_json"] = np.array(json.dumps({"files": self.files, "figure_files": self.figure_files,
+                                                    "vtk_series": self.vtk_series}))
         return st
 
     def set_series(self, series: dict) -> None:
@@ -107,6 +112,12 @@ class BeachRecord:
         self.set_series(st)
         self.noise = json.loads(str(np.asarray(st["noise_json"]).item()))
         self.done = {str(x) for x in np.atleast_1d(st["done"])} if np.size(st["done"]) else set()
+        if "snapshots_json" in st:  # checkpoints before session 12 have none (and no snapshot observers)
+            snaps = json.loads(str(np.asarray(st["snapshots_json"]).item()))
+            self.files = list(snaps["files"])
+            self.figure_files = list(snaps["figure_files"])
+            self.vtk_series = [(str(name), float(t)) for name, t in snaps["vtk_series"]]
+            self.figure_snapshots = []  # read back from figure_files when the picture is drawn
 
 
 # ------------------------------------------------------------------- timing

@@ -26,9 +26,12 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", required=True)
     ap.add_argument("--checkpoint-every", type=float, default=2.0, metavar="S")
+    ap.add_argument("--snapshots", action="store_true",
+                    help="also write particle snapshots (VTK every T/2, the pressure picture), as wavetank run "
+                         "--snapshots; a checkpoint taken with snapshots resumes only with them")
     args = ap.parse_args(argv)
     spec = resolve(args.case, parse_sets(args.set))
-    s = run_case(spec, args.out, checkpoint_every_s=args.checkpoint_every)
+    s = run_case(spec, args.out, checkpoint_every_s=args.checkpoint_every, snapshots=args.snapshots)
     print(json.dumps({k: s.get(k) for k in KEYS}))
     return 0
 

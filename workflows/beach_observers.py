@@ -17,6 +17,10 @@ t = 0 on simulated time; the step is shortened so each lands on its time):
 - `beach_vtk` every vtk_interval_s (default T/2, still water: duration/10),
   only with snapshots=True: a VTK file per instant, written at once into
   out_dir (nothing accumulates in memory).
+
+A checkpoint carries the record (run-up, noise samples, and the names of the
+snapshot files written so far; each picture snapshot is also kept as
+figure_<k>.npz), so a run with snapshots resumes as one without does.
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ from engine.case import CaseSpec, layout
 from engine.diagnostics.runup import runup_of, slope_geometry
 from engine.diagnostics.snapshot import take_snapshot
 from validation.beach import RUNUP_CSV_COLUMNS, BeachRecord, noise_band, noise_times, pressure_noise
-from workflows.snapshots import pressure_figure, write_vtk, write_vtk_series
+from workflows.snapshots import load_snapshot, pressure_figure, save_snapshot, write_vtk, write_vtk_series
 
 RUNUP_INTERVAL_S = 1.0 / 50.0
 
@@ -88,27 +92,37 @@ def attach_beach_observers(sim, spec: CaseSpec, *, snapshots: bool = False, out_
             raise ValueError("attach_beach_observers: snapshots=True needs out_dir")
         vtk_dir = Path(out_dir)
         vtk_dir.mkdir(parents=True, exist_ok=True)
-        series: list[tuple[str, float]] = []
 
+        # files are named by their place in rec.vtk_series, which travels in a checkpoint: a resumed
+        # run goes on numbering (and rewrites what a killed session wrote after its last checkpoint)
         def vtk(s) -> None:
             snap = take_snapshot(s.P, s.t, include_ghosts=True)
-            p = write_vtk(snap, vtk_dir / f"particles_{len(series):05d}.vtk")
-            series.append((p.name, s.t))
+            p = write_vtk(snap, vtk_dir / f"particles_{len(rec.vtk_series):05d}.vtk")
+            rec.vtk_series.append((p.name, s.t))
             rec.files.append(str(p))
-            write_vtk_series(series, vtk_dir / "particles.vtk.series")
+            write_vtk_series(rec.vtk_series, vtk_dir / "particles.vtk.series")
 
-        def figure(s) -> None:
-            rec.figure_snapshots.append(take_snapshot(s.P, s.t, include_ghosts=True))
-            vtk(s)
+        def figure(k: int):
+            def take(s) -> None:
+                snap = take_snapshot(s.P, s.t, include_ghosts=True)
+                rec.figure_snapshots.append(snap)
+                p = save_snapshot(snap, vtk_dir / f"figure_{k}.npz")
+                rec.figure_files.append(str(p))
+                rec.files.append(str(p))
+                vtk(s)
+
+            return take
 
         interval = vtk_interval_s if vtk_interval_s is not None else default_vtk_interval(spec)
         if not (interval > 0 and math.isfinite(interval)):
             raise ValueError(f"vtk_interval_s must be a positive number of seconds, got {interval!r}")
-        sim.add_observer("beach_vtk", interval, vtk)
+        sim.add_observer("beach_vtk", interval, vtk, record="beach")
         for k, t_k in enumerate(figure_times(spec)):
-            sim.add_observer(f"beach_figure_{k}", t_k, _once(f"beach_figure_{k}", t_k, figure, rec.done))
-    if not snapshots:  # what the run-up and noise observers collect travels in checkpoints (VTK files do not)
-        sim.add_record("beach", rec.state, rec.load_state)
+            sim.add_observer(f"beach_figure_{k}", t_k, _once(f"beach_figure_{k}", t_k, figure(k), rec.done),
+                             record="beach")
+    # what the observers collect travels in checkpoints: the run-up series and noise samples, and of the
+    # snapshots the names of the files already written (the files stay on disk)
+    sim.add_record("beach", rec.state, rec.load_state)
     sim.beach_record = rec
     return rec
 
@@ -134,6 +148,10 @@ def write_beach_outputs(rec: BeachRecord, spec: CaseSpec, out_dir: str | Path) -
     files = list(rec.files)
     if rec.runup_t:
         files.append(str(write_runup_csv(rec, out / "runup.csv")))
+    if rec.vtk_series:  # as the run's record has it (a resumed run's, not what a killed session added)
+        write_vtk_series(rec.vtk_series, out / "snapshots" / "particles.vtk.series")
+    if len(rec.figure_snapshots) < len(rec.figure_files):  # a resumed run: earlier instants from their files
+        rec.figure_snapshots = [load_snapshot(p) for p in rec.figure_files]
     if rec.figure_snapshots:
         lay = layout(spec)
         x_lo = lay.fluid_x0 - (lay.wavelength or 0.0) / 2 if lay.relaxation_length > 0 else lay.x_min

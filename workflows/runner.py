@@ -76,9 +76,9 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
 
     checkpoint_every_s: write the particle state to <checkpoint_dir>/checkpoint.npz (default: out_dir) every
     so many simulated seconds (workflows.checkpoints); resume: continue from a checkpoint found there. A beach
-    run's run-up and noise records travel in the checkpoint (Simulation.add_record); runs with snapshots (VTK
-    files and picture snapshots outside the engine state) neither resume nor write checkpoints: they always
-    start from t = 0. The checkpoint is removed once the run's files are written
+    run's run-up and noise records travel in the checkpoint (Simulation.add_record), and so do the names of
+    the snapshot files written so far (VTK series, picture snapshots kept as files), so runs with snapshots
+    resume too. The checkpoint is removed once the run's files are written
     (kept when the run is cancelled).
     """
     out = Path(out_dir)

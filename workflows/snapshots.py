@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from engine.diagnostics.snapshot import FIELDS as SNAPSHOT_FIELDS
 from engine.diagnostics.snapshot import Snapshot
 
 
@@ -83,6 +84,25 @@ def write_vtk_series(entries: list[tuple[str, float]], path: str | Path) -> Path
            "files": [{"name": name, "time": float(t)} for name, t in sorted(entries, key=lambda e: e[1])]}
     _atomic_write(path, (json.dumps(doc, indent=1) + "\n").encode())
     return path
+
+
+def save_snapshot(snap: Snapshot, path: str | Path) -> Path:
+    """One snapshot as an .npz file (written atomically), for `load_snapshot`: a resumed run's pressure
+    picture takes the instants an earlier session kept from these files."""
+    import io
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    np.savez(buf, t=np.float64(snap.t), n_ghosts=np.int64(snap.n_ghosts), kind=snap.kind,
+             **{f: getattr(snap, f) for f in SNAPSHOT_FIELDS})
+    _atomic_write(path, buf.getvalue())
+    return path
+
+
+def load_snapshot(path: str | Path) -> Snapshot:
+    with np.load(Path(path), allow_pickle=False) as d:
+        return Snapshot(float(d["t"]), *(d[f] for f in SNAPSHOT_FIELDS), d["kind"], int(d["n_ghosts"]))
 
 
 def read_vtk(path: str | Path) -> dict:
