@@ -389,3 +389,33 @@ def test_coarse_paper_beach_runs_up_and_stays_above_the_slope(tmp_path):
     particle_steps = sim.steps * (sim.P.n - sim.P.ng)
     print(f"no-penetration corrections: {corrections} in {particle_steps:.3g} particle-steps")
     assert corrections < 1e-3 * particle_steps
+
+
+def test_mass_by_region_holds_the_tank_and_sees_water_moved_between_regions():
+    """paper-beach at dx0 = 0.04 m as built: the regions hold all fluid mass, R1 and the flat bottom a level
+    of the water depth (within half a particle), the wet slope half of it (a triangle), the dry slope none.
+    Moving k particles from the flat bottom into R1 moves k m between them, as a level change of k m /
+    (rho0 L) over each region's length L."""
+    from engine.scene.build import build_scene
+    from validation.beach import REGIONS, mass_by_region, mass_change_by_region, region_edges
+
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04})
+    sc = build_scene(spec)
+    d, dx = spec.water_depth, spec.resolution.dx
+    start = mass_by_region(spec, sc.x, sc.m, sc.kind, rho0=sc.rho0)
+    fluid = (sc.kind == FLUID) & (sc.x >= 0)
+    assert sum(start[r]["mass_kg_per_m"] for r in REGIONS) == pytest.approx(float(sc.m[fluid].sum()), rel=1e-12)
+    assert start["relaxation"]["water_m"] == pytest.approx(d, abs=dx / 2)
+    assert start["flat"]["water_m"] == pytest.approx(d, abs=dx / 2)
+    assert start["slope_wet"]["water_m"] == pytest.approx(d / 2, abs=dx)
+    assert start["slope_dry"]["water_area_m2"] == 0.0
+    a, b = region_edges(spec)["flat"]
+    idx = np.flatnonzero((sc.kind == FLUID) & (sc.x >= a) & (sc.x < b))[:25]
+    x = sc.x.copy()
+    x[idx] = 0.5 * region_edges(spec)["relaxation"][1]
+    moved = float(sc.m[idx].sum())
+    ch = mass_change_by_region(spec, mass_by_region(spec, x, sc.m, sc.kind, rho0=sc.rho0), start)
+    assert ch["flat"]["mass_change_kg_per_m"] == pytest.approx(-moved, rel=1e-9)
+    assert ch["relaxation"]["mass_change_kg_per_m"] == pytest.approx(moved, rel=1e-9)
+    assert ch["flat"]["level_change_m"] == pytest.approx(-moved / sc.rho0 / (b - a), rel=1e-9)
+    assert ch["slope_wet"]["mass_change_kg_per_m"] == 0.0

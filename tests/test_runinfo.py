@@ -58,3 +58,32 @@ def test_a_running_run_is_read_from_its_checkpoint_up_to_its_time(tmp_path, caps
 def test_a_directory_without_run_files_is_exit_2(tmp_path, capsys):
     assert main([str(tmp_path)]) == 2
     assert "neither case.yaml" in capsys.readouterr().err
+
+
+def test_a_beach_checkpoint_says_where_the_mass_moved(tmp_path, capsys):
+    """A beach checkpoint whose particles are the scene as built, but for 10 particles moved from the flat
+    bottom onto the dry slope: mass_regions shows that mass leaving the flat bottom and arriving there."""
+    from engine.kernels.forces import FLUID
+    from engine.scene.build import build_scene
+    from validation.beach import region_edges
+
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.04})
+    sc = build_scene(spec)
+    x = sc.x.copy()
+    a, b = region_edges(spec)["flat"]
+    idx = np.flatnonzero((sc.kind == FLUID) & (x >= a) & (x < b))[:10]
+    x[idx] = region_edges(spec)["slope_dry"][0] + 0.1
+    t = np.arange(51) * 0.02
+    d = tmp_path / "run"
+    d.mkdir()
+    np.savez(d / "checkpoint.npz", case=np.array(spec.model_dump_json()), t=1.0, steps=100, n=x.size,
+             n_sum=1.0e5, wall_time_s=1.0, numba_threads=1, **{"samples.t": t, "samples.eta": np.zeros((t.size, 2)),
+                                                               "samples.mass": np.full(t.size, 5.0), "p.x": x,
+                                                               "p.m": sc.m, "p.kind": sc.kind})
+    assert main([str(d)]) == 0
+    ch = json.loads(capsys.readouterr().out)["mass_regions"]["change"]
+    moved = float(sc.m[idx].sum())
+    assert ch["flat"]["mass_change_kg_per_m"] == pytest.approx(-moved)
+    assert ch["slope_dry"]["mass_change_kg_per_m"] == pytest.approx(moved)
+    assert ch["slope_dry"]["area_change_m2"] == pytest.approx(moved / sc.rho0)
+    assert ch["relaxation"]["mass_change_kg_per_m"] == 0.0

@@ -147,6 +147,50 @@ def shoreline_x(spec: CaseSpec) -> float:
     return float(lay.toe_x + lay.depth / lay.slope)
 
 
+REGIONS = ("relaxation", "flat", "slope_wet", "slope_dry")
+
+
+def region_edges(spec: CaseSpec) -> dict[str, tuple[float, float]]:
+    """x ranges (m) of a beach tank's regions: R1 (from the inflow open boundary, x = 0, to its fluid-side
+    edge), the flat bottom between R1 and the toe, the slope below the still-water shoreline, and the slope
+    above it (swash). A closed still-water slope tank has no relaxation region."""
+    lay = layout(spec)
+    xs = shoreline_x(spec)
+    return {"relaxation": (0.0, lay.fluid_x0), "flat": (lay.fluid_x0, lay.toe_x), "slope_wet": (lay.toe_x, xs),
+            "slope_dry": (xs, math.inf)}
+
+
+def mass_by_region(spec: CaseSpec, x, m, kind, rho0: float = 1000.0) -> dict[str, dict]:
+    """The fluid particles' mass (kg per metre of tank width) in each of REGIONS (region_edges), and the
+    same as a water level: mass / (rho0 * the region's length), in m (the dry slope: its area, m^2).
+    Open buffer particles (x < 0) and wall ghosts are not counted."""
+    x = np.asarray(x, dtype=np.float64)
+    m = np.asarray(m, dtype=np.float64)
+    fluid = np.asarray(kind) == FLUID
+    out = {}
+    for name, (a, b) in region_edges(spec).items():
+        sel = fluid & (x >= a) & (x < b)
+        mass = float(m[sel].sum())
+        length = b - a if math.isfinite(b) else None
+        out[name] = {"x_m": [a, b if math.isfinite(b) else None], "mass_kg_per_m": mass,
+                     "water_m" if length else "water_area_m2": mass / rho0 / length if length else mass / rho0}
+    return out
+
+
+def mass_change_by_region(spec: CaseSpec, now: dict, start: dict) -> dict[str, dict]:
+    """mass_by_region now against the same at t = 0: where a tank's mass change sits, in kg/m and as the
+    rise of the mean level over each region (the dry slope: the area of water on it, m^2)."""
+    out = {}
+    for name in REGIONS:
+        a, b = now[name], start[name]
+        d = {"mass_change_kg_per_m": a["mass_kg_per_m"] - b["mass_kg_per_m"]}
+        for key in ("water_m", "water_area_m2"):
+            if key in a:
+                d[("level_change_m" if key == "water_m" else "area_change_m2")] = a[key] - b[key]
+        out[name] = d
+    return out
+
+
 def steady_start(spec: CaseSpec, x: float) -> float:
     """Time (s) after which the wave at x is fully ramped up: ramp + travel + one period."""
     T = spec.wave.period

@@ -12,7 +12,9 @@ Printed as one JSON object per run: the time reached, steps, wall time and parti
 only), the summary's wave metrics (validation.analysis.analyse), MAE_a and MAE_p split into crests and
 troughs with their signs (validation.metrics.extrema_errors, in % of H/2 and of T), and for a beach the
 run-up, the slope gauges' heights and mean levels with the set-down beside them (validation.beach.
-beach_metrics) from runup.csv or the checkpoint's run-up record. Nothing is written.
+beach_metrics) from runup.csv or the checkpoint's run-up record; from a beach checkpoint also where the
+fluid mass sits against t = 0 (`mass_regions`: R1, the flat bottom, the wet and the dry slope, as kg/m and as
+the change of the mean level over each; validation.beach.mass_by_region). Nothing is written.
 """
 
 from __future__ import annotations
@@ -77,8 +79,11 @@ def _from_checkpoint(path: Path) -> dict:
                 "wall_time_s": wall, "particles": int(st["n"]), "numba_threads": int(st["numba_threads"]),
                 "particle_steps_per_s": n_sum / wall if wall > 0 else None,
                 "wall_s_per_simulated_s": wall / float(st["t"]) if float(st["t"]) > 0 else None}
+    n = int(st["n"])
+    particles = ({f: np.asarray(st[f"p.{f}"])[:n] for f in ("x", "m", "kind")}
+                 if all(f"p.{f}" in st for f in ("x", "m", "kind")) else None)
     return {"spec": spec, "source": str(path), "times": times, "eta": eta, "mass": mass, "beach": beach,
-            "progress": progress}
+            "progress": progress, "particles": particles}
 
 
 def _pct(v):
@@ -120,7 +125,21 @@ def summarise(run: dict) -> dict:
         for k in BEACH_KEYS:
             if r.get(k) is not None:
                 out[k] = r[k]
+    if run.get("particles") is not None and spec.beach is not None:
+        out["mass_regions"] = mass_regions(spec, run["particles"])
     return out
+
+
+def mass_regions(spec: CaseSpec, particles: dict) -> dict:
+    """Where a beach tank's fluid mass sits now against t = 0 (validation.beach.mass_by_region; the
+    t = 0 particles are the scene's as built)."""
+    from engine.scene.build import build_scene
+    from validation.beach import mass_by_region, mass_change_by_region
+
+    sc = build_scene(spec)
+    start = mass_by_region(spec, sc.x, sc.m, sc.kind, rho0=sc.rho0)
+    now = mass_by_region(spec, particles["x"], particles["m"], particles["kind"], rho0=sc.rho0)
+    return {"now": now, "change": mass_change_by_region(spec, now, start)}
 
 
 BEACH_KEYS = ("runup_m", "runup_ratio", "runup_raw_m", "runup_periods", "runup_window_s", "runup_maxima_m",
