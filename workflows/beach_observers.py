@@ -148,8 +148,9 @@ def write_beach_outputs(rec: BeachRecord, spec: CaseSpec, out_dir: str | Path) -
     files = list(rec.files)
     if rec.runup_t:
         files.append(str(write_runup_csv(rec, out / "runup.csv")))
-    if rec.vtk_series:  # as the run's record has it (a resumed run's, not what a killed session added)
-        write_vtk_series(rec.vtk_series, out / "snapshots" / "particles.vtk.series")
+    vtk_files = [Path(f) for f in rec.files if f.endswith(".vtk")]
+    if rec.vtk_series and vtk_files:  # as the run's record has it, not as a killed session left it
+        write_vtk_series(rec.vtk_series, vtk_files[0].parent / "particles.vtk.series")
     if len(rec.figure_snapshots) < len(rec.figure_files):  # a resumed run: earlier instants from their files
         rec.figure_snapshots = [load_snapshot(p) for p in rec.figure_files]
     if rec.figure_snapshots:
