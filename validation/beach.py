@@ -171,9 +171,12 @@ def mass_by_region(spec: CaseSpec, x, m, kind, rho0: float = 1000.0) -> dict[str
     for name, (a, b) in region_edges(spec).items():
         sel = fluid & (x >= a) & (x < b)
         mass = float(m[sel].sum())
-        length = b - a if math.isfinite(b) else None
-        out[name] = {"x_m": [a, b if math.isfinite(b) else None], "mass_kg_per_m": mass,
-                     "water_m" if length else "water_area_m2": mass / rho0 / length if length else mass / rho0}
+        r = {"x_m": [a, b if math.isfinite(b) else None], "mass_kg_per_m": mass}
+        if not math.isfinite(b):
+            r["water_area_m2"] = mass / rho0
+        else:  # a region of no length (a closed tank's R1) has no level
+            r["water_m"] = mass / rho0 / (b - a) if b > a else None
+        out[name] = r
     return out
 
 
@@ -184,9 +187,9 @@ def mass_change_by_region(spec: CaseSpec, now: dict, start: dict) -> dict[str, d
     for name in REGIONS:
         a, b = now[name], start[name]
         d = {"mass_change_kg_per_m": a["mass_kg_per_m"] - b["mass_kg_per_m"]}
-        for key in ("water_m", "water_area_m2"):
+        for key, change in (("water_m", "level_change_m"), ("water_area_m2", "area_change_m2")):
             if key in a:
-                d[("level_change_m" if key == "water_m" else "area_change_m2")] = a[key] - b[key]
+                d[change] = None if a[key] is None or b[key] is None else a[key] - b[key]
         out[name] = d
     return out
 
