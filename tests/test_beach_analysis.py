@@ -414,7 +414,7 @@ def test_mass_by_region_holds_the_tank_and_sees_water_moved_between_regions():
     x = sc.x.copy()
     x[idx] = 0.5 * region_edges(spec)["relaxation"][1]
     moved = float(sc.m[idx].sum())
-    ch = mass_change_by_region(spec, mass_by_region(spec, x, sc.m, sc.kind, rho0=sc.rho0), start)
+    ch = mass_change_by_region(mass_by_region(spec, x, sc.m, sc.kind, rho0=sc.rho0), start)
     assert ch["flat"]["mass_change_kg_per_m"] == pytest.approx(-moved, rel=1e-9)
     assert ch["relaxation"]["mass_change_kg_per_m"] == pytest.approx(moved, rel=1e-9)
     assert ch["flat"]["level_change_m"] == pytest.approx(-moved / sc.rho0 / (b - a), rel=1e-9)

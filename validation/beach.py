@@ -180,7 +180,7 @@ def mass_by_region(spec: CaseSpec, x, m, kind, rho0: float = 1000.0) -> dict[str
     return out
 
 
-def mass_change_by_region(spec: CaseSpec, now: dict, start: dict) -> dict[str, dict]:
+def mass_change_by_region(now: dict, start: dict) -> dict[str, dict]:
     """mass_by_region now against the same at t = 0: where a tank's mass change sits, in kg/m and as the
     rise of the mean level over each region (the dry slope: the area of water on it, m^2)."""
     out = {}

@@ -139,7 +139,7 @@ def mass_regions(spec: CaseSpec, particles: dict) -> dict:
     sc = build_scene(spec)
     start = mass_by_region(spec, sc.x, sc.m, sc.kind, rho0=sc.rho0)
     now = mass_by_region(spec, particles["x"], particles["m"], particles["kind"], rho0=sc.rho0)
-    return {"now": now, "change": mass_change_by_region(spec, now, start)}
+    return {"now": now, "change": mass_change_by_region(now, start)}
 
 
 BEACH_KEYS = ("runup_m", "runup_ratio", "runup_raw_m", "runup_periods", "runup_window_s", "runup_maxima_m",

@@ -14,6 +14,7 @@ per instant, like Zhu et al. (2021) Fig. 7.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 from pathlib import Path
@@ -89,8 +90,6 @@ def write_vtk_series(entries: list[tuple[str, float]], path: str | Path) -> Path
 def save_snapshot(snap: Snapshot, path: str | Path) -> Path:
     """One snapshot as an .npz file (written atomically), for `load_snapshot`: a resumed run's pressure
     picture takes the instants an earlier session kept from these files."""
-    import io
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
