@@ -313,3 +313,19 @@ def test_a_run_with_snapshots_resumes_with_its_files(tmp_path):
     attach_beach_observers(sim3, spec, snapshots=False)
     with pytest.raises(ValueError, match="observer"):
         check_compatible(sim3, state)
+
+
+def test_a_diverged_run_keeps_its_last_checkpoint(tmp_path):
+    """Only a completed run removes its checkpoint: a diverged one keeps the last state before the divergence."""
+    # CFL 1.9: the acoustic step is about 10x too long, the density leaves [0.8, 1.2] rho0 within ~0.05 s
+    spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.3, "numerics.cfl": 1.9})
+    out = tmp_path / "div"
+    summary = run_case(spec, out, checkpoint_every_s=0.005)
+    assert summary["status"] == "diverged"
+    state = checkpoints.read_checkpoint(checkpoints.checkpoint_path(out))
+    assert state is not None, "the diverged run's checkpoint was removed"
+    assert 0.0 < float(state["t"]) <= summary["t_end"]
+    # resumed as it is, the same case diverges again from that state, at the same time
+    again = run_case(spec, out, checkpoint_every_s=0.005)
+    assert again["status"] == "diverged" and again["checkpoints"]["resumed_from_t"] == pytest.approx(float(state["t"]))
+    assert again["t_end"] == pytest.approx(summary["t_end"], rel=1e-9)

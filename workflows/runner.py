@@ -78,8 +78,9 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     so many simulated seconds (workflows.checkpoints); resume: continue from a checkpoint found there. A beach
     run's run-up and noise records travel in the checkpoint (Simulation.add_record), and so do the names of
     the snapshot files written so far (VTK series, picture snapshots kept as files), so runs with snapshots
-    resume too. The checkpoint is removed once the run's files are written
-    (kept when the run is cancelled).
+    resume too. The checkpoint is removed once the files of a completed run are written; a cancelled or
+    diverged run keeps it, so that its last state can be examined or the case resumed (a diverged run
+    resumed as it is diverges again; a changed case does not resume, `checkpoints.resume`).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -140,6 +141,6 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     write_netcdf_atomic(ds, out / "gauges.nc")
     write_atomic_bytes(out / "case.yaml", to_yaml(spec).encode())
     write_atomic_bytes(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
-    if (ckpt is not None or resumed_from is not None) and res.status != "cancelled":
+    if (ckpt is not None or resumed_from is not None) and res.status == "completed":
         checkpoints.remove_checkpoint(ckpt_dir)
     return summary
