@@ -30,6 +30,7 @@ a state without a record the fresh simulation registers is refused.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from typing import Callable
@@ -38,6 +39,9 @@ import numpy as np
 
 FORMAT_VERSION = 1
 SAMPLE_KEYS = ("t", "eta", "p", "mass", "n", "umax")
+# What a restart (`load_state(..., restart=True)`) may change in the case: the time stepping and how long the
+# run goes on. Nothing else: the scene, the wave and the physics are those the state was computed with.
+RESTART_FIELDS = ("numerics.dt", "numerics.cfl", "duration")
 
 
 class Checkpointer:
@@ -95,6 +99,7 @@ def state_dict(sim) -> dict:
         "particles_lost": int(getattr(sim, "particles_lost", 0)),
         "wall_time_s": float(elapsed_wall_s(sim)),
         "numba_threads": int(_numba_threads()),
+        "restarts": json.dumps(getattr(sim, "restarts", [])),
     }
     for name in PARTICLE_FIELDS:
         st[f"p.{name}"] = _rows(getattr(P, name), n)
@@ -175,8 +180,28 @@ REQUIRED = ("format", "engine", "case", "t", "steps", "n", "ng", "n_initial", "r
             "mlist.nbr", "mlist.nnb", "sampler.next_time", "observers") + tuple(f"samples.{k}" for k in SAMPLE_KEYS)
 
 
-def check_compatible(sim, state: dict) -> None:
-    """ValueError when state cannot continue sim (another case, format or observer set, or keys missing)."""
+def _flat(d: dict, pre: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{pre}{k}."))
+        else:
+            out[f"{pre}{k}"] = v
+    return out
+
+
+def case_changes(state: dict, spec) -> dict[str, list]:
+    """{dotted field: [the state's value, spec's value]} for each field of the resolved case that differs."""
+    old = _flat(json.loads(str(_scalar(state["case"]))))
+    new = _flat(json.loads(spec.model_dump_json()))
+    return {k: [old.get(k), new.get(k)] for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)}
+
+
+def check_compatible(sim, state: dict, restart: bool = False) -> None:
+    """ValueError when state cannot continue sim (another case, format or observer set, or keys missing).
+
+    restart: the case may differ from the state's in RESTART_FIELDS (a fixed dt replaced by the CFL step,
+    a longer run), and in nothing else; a shorter duration must still lie after the state's time."""
     from engine.simulation import PARTICLE_FIELDS
 
     missing_keys = [k for k in REQUIRED + tuple(f"p.{f}" for f in PARTICLE_FIELDS) if k not in state]
@@ -195,7 +220,16 @@ def check_compatible(sim, state: dict) -> None:
     if str(_scalar(state["engine"])) != _engine_version():
         raise ValueError(f"checkpoint is of engine {_scalar(state['engine'])}, this is {_engine_version()}")
     if str(_scalar(state["case"])) != sim.spec.model_dump_json():
-        raise ValueError("checkpoint is of another case (its resolved spec differs)")
+        if not restart:
+            raise ValueError("checkpoint is of another case (its resolved spec differs)")
+        changes = case_changes(state, sim.spec)
+        fixed = [k for k in changes if k not in RESTART_FIELDS]
+        if fixed:
+            raise ValueError(f"a restart may change only {', '.join(RESTART_FIELDS)}; the case also differs in "
+                             + ", ".join(f"{k} ({changes[k][0]!r} -> {changes[k][1]!r})" for k in fixed[:5]))
+    if restart and sim.spec.duration <= float(_scalar(state["t"])):
+        raise ValueError(f"duration {sim.spec.duration:g} s does not lie after the checkpoint's "
+                         f"t = {float(_scalar(state['t'])):g} s")
     if int(_scalar(state["ng"])) != sim.P.ng:
         raise ValueError(f"checkpoint has {int(_scalar(state['ng']))} ghost particles, the scene {sim.P.ng}")
     if np.asarray(state["bin.cell_start"]).shape != sim.grid.cell_start.shape:
@@ -212,14 +246,24 @@ def check_compatible(sim, state: dict) -> None:
                          "what they collected before the checkpoint would be lost")
 
 
-def load_state(sim, state: dict) -> None:
+def load_state(sim, state: dict, restart: bool = False, source: str | None = None) -> None:
     """Put a state from `state_dict` into a fresh simulation of the same case; `sim.run()` then continues.
 
+    restart: sim's case may differ from the state's in RESTART_FIELDS (`check_compatible`); the run then
+    goes on from the state with its own time stepping, not bit for bit as the state's case would have,
+    and the change is appended to `sim.restarts` (kept in later states and reported in summary.json), with
+    source (where the state came from) when given.
     Raises ValueError (see `check_compatible`) and changes nothing when the state does not fit."""
     from engine.neighbors import NeighborList
     from engine.simulation import PARTICLE_FIELDS
 
-    check_compatible(sim, state)
+    check_compatible(sim, state, restart=restart)
+    sim.restarts = json.loads(str(_scalar(state["restarts"]))) if "restarts" in state else []
+    if restart:
+        changes = case_changes(state, sim.spec)
+        if changes:
+            sim.restarts.append({"t": float(_scalar(state["t"])), "steps": int(_scalar(state["steps"])),
+                                 "changes": changes, **({"from": source} if source is not None else {})})
     P = sim.P
     n = int(_scalar(state["n"]))
     P.reserve(n)

@@ -185,6 +185,7 @@ class Simulation:
         self.visc_wg = np.zeros(max(sc.ng, 1))
         self.wall_corrections = 0  # particle corrections of the no-penetration rule, run total
         self.particles_lost = 0  # particles deleted for leaving the domain box, run total
+        self.restarts: list[dict] = []  # restarts from a state of another time stepping (engine.checkpoint)
         self.nu = self.alpha * self.h * self.c0 / (2 * (2 + 2))
         self.t = 0.0
         self.steps = 0

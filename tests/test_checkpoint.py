@@ -329,3 +329,86 @@ def test_a_diverged_run_keeps_its_last_checkpoint(tmp_path):
     again = run_case(spec, out, checkpoint_every_s=0.005)
     assert again["status"] == "diverged" and again["checkpoints"]["resumed_from_t"] == pytest.approx(float(state["t"]))
     assert again["t_end"] == pytest.approx(summary["t_end"], rel=1e-9)
+
+
+def test_a_restart_that_only_lengthens_the_run_continues_it_exactly(tmp_path):
+    """A 1 s run's final state, restarted with duration 2 s, is the uninterrupted 2 s run bit for bit (the
+    1 s run's last step lands on a sample time, so the 2 s run takes the same steps to there)."""
+    short = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 1.0})
+    long_ = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 2.0})
+    sim = Simulation(short)
+    assert sim.run().status == "completed"
+    path = tmp_path / "short.npz"
+    checkpoints.write_checkpoint(path, state_dict(sim))
+    plain = Simulation(long_).run()
+    again = Simulation(long_)
+    with pytest.raises(ValueError, match="another case"):
+        load_state(again, checkpoints.read_checkpoint(path))  # a plain resume refuses a changed case
+    assert checkpoints.restart(again, path) == pytest.approx(1.0)
+    assert again.restarts == [{"t": pytest.approx(1.0), "steps": sim.steps, "changes": {"duration": [1.0, 2.0]},
+                               "from": str(path)}]
+    _assert_same_series(plain, again.run())
+
+
+def test_a_run_restarts_with_another_time_step_and_says_so(tmp_path):
+    """run_case(restart_from=...): the case may change its time stepping and duration, nothing else; the
+    restart is reported, travels in the restarted run's own checkpoints, and a killed restarted run
+    resumes from its own checkpoint rather than restarting again."""
+    fixed = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.6})
+    sim = Simulation(fixed)
+    sim.run()
+    src = tmp_path / "src.npz"
+    checkpoints.write_checkpoint(src, state_dict(sim))
+    cfl = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 1.2, "numerics.cfl": 0.1})
+    # refused: another physics, a duration before the state, no file
+    for bad, match in ((builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 1.2, "numerics.alpha": 0.01}),
+                        "numerics.alpha"),
+                       (builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.5}), "does not lie after")):
+        with pytest.raises(checkpoints.RestartError, match=match):
+            run_case(bad, tmp_path / "bad", restart_from=src)
+    with pytest.raises(checkpoints.RestartError, match="no checkpoint"):
+        run_case(cfl, tmp_path / "bad", restart_from=tmp_path / "none.npz")
+    assert not (tmp_path / "bad" / "summary.json").exists()
+    # a restarted run killed at 0.85 s (its checkpoints every 0.1 s on disk), then the same call again: it
+    # resumes from its own checkpoint, it does not restart from the source again
+    out = tmp_path / "cfl"
+    killed = Simulation(cfl)
+    checkpoints.restart(killed, src)
+    checkpoints.attach(killed, out, 0.1)
+
+    def kill(s):
+        raise KeyboardInterrupt
+
+    killed.add_checkpointer(0.85, kill, name="kill")
+    with pytest.raises(KeyboardInterrupt):
+        killed.run()
+    kept = checkpoints.read_checkpoint(checkpoints.checkpoint_path(out))
+    assert 0.8 <= float(kept["t"]) < 0.85
+    done = run_case(cfl, out, checkpoint_every_s=0.1, restart_from=src)
+    assert done["status"] == "completed" and done["t_end"] == pytest.approx(1.2)
+    assert done["checkpoints"]["resumed_from_t"] == pytest.approx(float(kept["t"]))
+    (r,) = done["checkpoints"]["restarts"]
+    assert r["t"] == pytest.approx(0.6) and r["changes"] == {"duration": [0.6, 1.2], "numerics.cfl": [0.2, 0.1]}
+    assert r["from"] == str(src)
+    # the samples before the restart are the source run's; the steps after it are the CFL 0.1 ones, half as long
+    src_samples = np.asarray(checkpoints.read_checkpoint(src)["samples.eta"])
+    with xr.open_dataset(out / "gauges.nc", decode_times=False) as ds:
+        t = ds["time"].values
+        eta = ds["eta"].values
+    assert t[-1] == pytest.approx(1.2)
+    k = src_samples.shape[0]
+    assert np.array_equal(eta[:k], src_samples, equal_nan=True)
+    steps_after = done["steps"] - sim.steps
+    assert steps_after == pytest.approx(2 * sim.steps, rel=0.1)
+    assert not checkpoints.checkpoint_path(out).exists()  # completed: removed
+
+
+def test_run_long_refuses_a_restart_that_does_not_fit_with_exit_2(tmp_path):
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-m", "validation.run_long", "still-water", "--set", "resolution.dx=0.05",
+                           "--out", str(tmp_path / "o"), "--restart-from", str(tmp_path / "missing.npz")],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "--restart-from" in lines[0] and "missing.npz" in lines[0], proc.stderr
+    assert not (tmp_path / "o" / "summary.json").exists()

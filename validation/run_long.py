@@ -6,13 +6,23 @@
 The particle state is written to OUT/checkpoint.npz every so many simulated seconds (atomically);
 running the same command again resumes from it (same case, engine version and Numba thread count
 give the same gauges as an uninterrupted run). Prints the summary's headline figures as JSON.
+
+    python -m validation.run_long paper-beach --set resolution.dx=0.01 --set numerics.dt=null \
+        --out runs/beach01_cfl --restart-from runs/beach01/checkpoint.npz
+
+--restart-from starts from a checkpoint of the same case with another time stepping or duration (a run whose
+fixed dt broke the stability bound, continued with the CFL step), when OUT holds no checkpoint of the case
+to resume; the restart (time, changed fields, source) is kept in summary.json under checkpoints.restarts.
+A checkpoint that differs in anything else is refused (exit 2).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 
+from workflows.checkpoints import RestartError
 from workflows.runner import run_case
 from workflows.specs import parse_sets, resolve
 
@@ -29,9 +39,17 @@ def main(argv=None) -> int:
     ap.add_argument("--snapshots", action="store_true",
                     help="also write particle snapshots (VTK every T/2, the pressure picture), as wavetank run "
                          "--snapshots; a checkpoint taken with snapshots resumes only with them")
+    ap.add_argument("--restart-from", metavar="CHECKPOINT",
+                    help="a checkpoint (file or run directory) of this case with another dt, CFL or duration to start "
+                         "from when OUT has none of the case to resume")
     args = ap.parse_args(argv)
     spec = resolve(args.case, parse_sets(args.set))
-    s = run_case(spec, args.out, checkpoint_every_s=args.checkpoint_every, snapshots=args.snapshots)
+    try:
+        s = run_case(spec, args.out, checkpoint_every_s=args.checkpoint_every, snapshots=args.snapshots,
+                     restart_from=args.restart_from)
+    except RestartError as e:
+        print(f"run_long: --restart-from: {e}", file=sys.stderr)
+        return 2
     print(json.dumps({k: s.get(k) for k in KEYS}))
     return 0
 

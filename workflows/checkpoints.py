@@ -124,6 +124,31 @@ def attach(sim, directory: str | os.PathLike, every_s: float) -> CheckpointWrite
     return writer
 
 
+class RestartError(ValueError):
+    """A checkpoint asked for by name (`restart`) that cannot be read or does not fit the case."""
+
+
+def restart(sim, path: str | os.PathLike) -> float:
+    """Load the checkpoint at path (a file, or a directory holding checkpoint.npz) into sim, whose case may
+    differ from the checkpoint's in its time stepping or duration (engine.checkpoint.RESTART_FIELDS); the time
+    restarted from. Unlike `resume`, asked for by name: RestartError when it cannot be read or does not fit."""
+    p = Path(path)
+    if p.is_dir():
+        p = checkpoint_path(p)
+    if not p.is_file():
+        raise RestartError(f"no checkpoint at {p}")
+    state = read_checkpoint(p)
+    if state is None:
+        raise RestartError(f"cannot read the checkpoint {p}")
+    try:
+        load_state(sim, state, restart=True, source=str(p))
+    except KeyError as e:
+        raise RestartError(f"checkpoint {p} lacks {e}") from e
+    except ValueError as e:
+        raise RestartError(f"checkpoint {p}: {e}") from e
+    return sim.t
+
+
 def resume(sim, directory: str | os.PathLike) -> float | None:
     """Load the checkpoint in directory into sim (a fresh simulation); the time resumed from, or None.
 

@@ -71,7 +71,7 @@ def _clean(v):
 def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], None] | None = None,
              should_stop: Callable[[], bool] | None = None, snapshots: bool = False,
              checkpoint_every_s: float | None = None, resume: bool = True,
-             checkpoint_dir: str | Path | None = None) -> dict:
+             checkpoint_dir: str | Path | None = None, restart_from: str | Path | None = None) -> dict:
     """Run one case and write its three files into out_dir (created); returns the summary dict.
 
     checkpoint_every_s: write the particle state to <checkpoint_dir>/checkpoint.npz (default: out_dir) every
@@ -98,6 +98,11 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     # run-up and noise) allow one; snapshot files do not
     resumable = sim.resumable
     resumed_from = checkpoints.resume(sim, ckpt_dir) if resume and resumable else None
+    if restart_from is not None and resumed_from is None:
+        if not resumable:
+            raise checkpoints.RestartError("this run cannot restart from a checkpoint: an observer keeps data "
+                                           "outside a record")
+        checkpoints.restart(sim, restart_from)
     ckpt = checkpoints.attach(sim, ckpt_dir, checkpoint_every_s) if checkpoint_every_s and resumable else None
     setup_s = time.perf_counter() - wall0
     res = sim.run()
@@ -130,8 +135,9 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         "warnings": case_warnings(spec),
         "timings_s": res.timings,
         "boundary": res.extra,
-        **({"checkpoints": {**(ckpt.report() if ckpt else {}), "resumed_from_t": resumed_from}}
-           if ckpt is not None or resumed_from is not None else {}),
+        **({"checkpoints": {**(ckpt.report() if ckpt else {}), "resumed_from_t": resumed_from,
+                            **({"restarts": sim.restarts} if sim.restarts else {})}}
+           if ckpt is not None or resumed_from is not None or sim.restarts else {}),
         "started_at": started.isoformat(),
         "versions": versions(),
     }
@@ -141,6 +147,6 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     write_netcdf_atomic(ds, out / "gauges.nc")
     write_atomic_bytes(out / "case.yaml", to_yaml(spec).encode())
     write_atomic_bytes(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
-    if (ckpt is not None or resumed_from is not None) and res.status == "completed":
+    if (ckpt is not None or resumed_from is not None or sim.restarts) and res.status == "completed":
         checkpoints.remove_checkpoint(ckpt_dir)
     return summary
