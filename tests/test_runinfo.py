@@ -53,6 +53,15 @@ def test_a_running_run_is_read_from_its_checkpoint_up_to_its_time(tmp_path, caps
     assert info["extrema"]["centre"]["troughs"]["amplitude_pct"] == pytest.approx(-1.0, rel=1e-3)
     assert info["extrema"]["centre"]["window_s"][1] == pytest.approx(12.0)
     assert info["mass_change_rel"] == 0.0
+    assert "restarts" not in info
+    # a restarted run's checkpoint (engine.checkpoint) says from when, and what changed
+    restarts = [{"t": 8.0, "steps": 700, "changes": {"numerics.dt": [1e-4, None]}, "from": "src.npz"}]
+    np.savez(d / "checkpoint.npz", case=np.array(spec.model_dump_json()), t=12.0, steps=1000, n=3000,
+             n_sum=3.0e6, wall_time_s=10.0, numba_threads=1, restarts=np.array(json.dumps(restarts)),
+             particles_lost=2, **{"samples.t": t, "samples.eta": eta, "samples.mass": np.full(t.size, 5.0)})
+    assert main([str(d)]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["restarts"] == restarts and info["particles_lost"] == 2
 
 
 def test_a_directory_without_run_files_is_exit_2(tmp_path, capsys):

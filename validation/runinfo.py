@@ -78,7 +78,10 @@ def _from_checkpoint(path: Path) -> dict:
     progress = {"status": "running or stopped", "t": float(st["t"]), "duration": spec.duration, "steps": steps,
                 "wall_time_s": wall, "particles": int(st["n"]), "numba_threads": int(st["numba_threads"]),
                 "particle_steps_per_s": n_sum / wall if wall > 0 else None,
-                "wall_s_per_simulated_s": wall / float(st["t"]) if float(st["t"]) > 0 else None}
+                "wall_s_per_simulated_s": wall / float(st["t"]) if float(st["t"]) > 0 else None,
+                **{k: int(st[k]) for k in ("particles_lost", "wall_corrections") if k in st}}
+    if "restarts" in st and json.loads(str(st["restarts"])):  # engine.checkpoint: restarts with another dt
+        progress["restarts"] = json.loads(str(st["restarts"]))
     n = int(st["n"])
     particles = ({f: np.asarray(st[f"p.{f}"])[:n] for f in ("x", "m", "kind")}
                  if all(f"p.{f}" in st for f in ("x", "m", "kind")) else None)
