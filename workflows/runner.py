@@ -81,6 +81,10 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     resume too. The checkpoint is removed once the files of a completed run are written; a cancelled or
     diverged run keeps it, so that its last state can be examined or the case resumed (a diverged run
     resumed as it is diverges again; a changed case does not resume, `checkpoints.resume`).
+    restart_from: a checkpoint (file or directory) of this case with another time stepping or duration
+    (engine.checkpoint.RESTART_FIELDS: a fixed dt that broke the stability bound, continued with the CFL
+    step) to start from when checkpoint_dir holds no checkpoint of this case to resume;
+    checkpoints.RestartError when it does not fit. Reported as summary["checkpoints"]["restarts"].
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
