@@ -18,7 +18,9 @@ at each rebuild from the thread count) and the rebuild flag. Scratch arrays that
 predictor copies) travel with the fields; the pair cache and the per-block buffers, refilled by every
 evaluation, are only reallocated.
 
-A state also names the engine version and the resolved case; `load_state` refuses a state of another.
+A state also names the engine version and the resolved case; `load_state` refuses a state of another. The case
+is compared as this engine's spec model reads it (`saved_case`), so an option added since, at its default, is
+no difference.
 
 Schedules: the sampler's and each observer's next time are restored by name. An observer shortens steps to
 land on its times, so a state saved with an observer the fresh simulation lacks would not resume exactly:
@@ -190,9 +192,20 @@ def _flat(d: dict, pre: str = "") -> dict:
     return out
 
 
+def saved_case(state: dict, spec):
+    """The state's case as this engine's spec model reads it: a field added to the model since the state was
+    saved takes its default, so a state stays loadable when an option is added whose default is the old
+    behaviour. ValueError when the model cannot read it (a field since removed or renamed)."""
+    try:
+        return type(spec).model_validate_json(str(_scalar(state["case"])))
+    except ValueError as e:
+        first = str(e).splitlines()[1:3]
+        raise ValueError(f"the checkpoint's case cannot be read by this engine's case spec ({'; '.join(first)})") from e
+
+
 def case_changes(state: dict, spec) -> dict[str, list]:
     """{dotted field: [the state's value, spec's value]} for each field of the resolved case that differs."""
-    old = _flat(json.loads(str(_scalar(state["case"]))))
+    old = _flat(json.loads(saved_case(state, spec).model_dump_json()))
     new = _flat(json.loads(spec.model_dump_json()))
     return {k: [old.get(k), new.get(k)] for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)}
 
@@ -219,7 +232,7 @@ def check_compatible(sim, state: dict, restart: bool = False) -> None:
         raise ValueError(f"checkpoint format {fmt} is not {FORMAT_VERSION}")
     if str(_scalar(state["engine"])) != _engine_version():
         raise ValueError(f"checkpoint is of engine {_scalar(state['engine'])}, this is {_engine_version()}")
-    if str(_scalar(state["case"])) != sim.spec.model_dump_json():
+    if saved_case(state, sim.spec).model_dump_json() != sim.spec.model_dump_json():
         if not restart:
             raise ValueError("checkpoint is of another case (its resolved spec differs)")
         changes = case_changes(state, sim.spec)

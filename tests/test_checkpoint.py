@@ -412,3 +412,22 @@ def test_run_long_refuses_a_restart_that_does_not_fit_with_exit_2(tmp_path):
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "--restart-from" in lines[0] and "missing.npz" in lines[0], proc.stderr
     assert not (tmp_path / "o" / "summary.json").exists()
+
+
+def test_a_state_saved_before_an_option_was_added_still_loads():
+    """The saved case is read by this engine's spec model: a field it lacks takes its default (an option added
+    since, whose default is the old behaviour), while a field the model no longer knows is refused."""
+    spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.1})
+    state = state_dict(Simulation(spec))
+    case = json.loads(str(state["case"]))
+    assert case["numerics"].pop("wall_slip") is None  # as if saved before numerics.wall_slip existed
+    older = {**state, "case": json.dumps(case)}
+    check_compatible(Simulation(spec), older)
+    load_state(Simulation(spec), older)
+    case["numerics"]["wall_slip"] = "no_slip"  # but a field at another value than the default is a change
+    with pytest.raises(ValueError, match="another case"):
+        check_compatible(Simulation(spec), {**state, "case": json.dumps(case)})
+    case["numerics"].pop("wall_slip")
+    case["numerics"]["retired_option"] = 1.0
+    with pytest.raises(ValueError, match="cannot be read"):
+        check_compatible(Simulation(spec), {**state, "case": json.dumps(case)})
