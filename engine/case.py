@@ -138,6 +138,13 @@ class NumericsSpec(_Strict):
     # the swash run up 1.28 x Hunt (no slip: 0.94 x, paper-beach at dx0 = 0.02 m over 20 periods,
     # docs/beach.md), `free_slip` elsewhere (the wave tanks' bottom and walls)
     wall_slip: Literal["free_slip", "no_slip"] | None = None
+    # the fluid-ghost pair's pressure force -(P_i + P_g) grad W V_g / rho_i (method.md section 2, with the
+    # ghosts' P of section 3) may pull: true (default) is the method. false takes the pair's sum as
+    # max(P_i + P_g, 0), so a wall pushes and never pulls. At dx0 = 0.01 m a swash droplet in tension
+    # (P = -21 kPa) on paper-beach's slope was pulled onto it at 1,700 m/s^2, which the no-penetration
+    # rule cancels, and pushed up it at 490 m/s^2, to 9.6 m/s (docs/beach.md, session 13); not yet
+    # measured over a whole run
+    ghost_tension: bool = True
 
 
 def _check_name(v: str) -> str:

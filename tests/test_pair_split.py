@@ -68,3 +68,40 @@ def test_cli_prints_one_line_per_particle_and_refuses_a_missing_checkpoint(beach
     assert speeds == sorted(speeds, reverse=True)
     assert main([str(tmp_path / "none.npz"), "--fastest", "1"]) == 2
     assert "no checkpoint" in capsys.readouterr().err
+
+
+def test_a_wall_without_tension_pushes_a_particle_in_tension_and_never_pulls(beach_state):
+    """numerics.ghost_tension false: the fluid-ghost pair sum P_i + P_g is taken as max(., 0). A particle next to
+    the slope put in tension (-20 kPa) is pulled into the slope by its ghosts with the method's pair force, and
+    not with the option; a particle under pressure gets the same rates either way."""
+    from engine.checkpoint import load_state, saved_case
+    from engine.scene.walls import nearest_segment
+
+    state = checkpoints.read_checkpoint(beach_state)
+    spec = saved_case(state, builtin_spec("paper-beach", {"resolution.dx": 0.04}))
+    sims = {}
+    for tension in (True, False):
+        s2 = spec.model_copy(update={"numerics": spec.numerics.model_copy(update={"ghost_tension": tension})})
+        sim = Simulation(s2)
+        sim.add_observer("probe", 0.5, lambda s: None)  # as the state was saved with
+        load_state(sim, {**state, "case": s2.model_dump_json()})
+        sims[tension] = sim
+    P = sims[True].P
+    sc = sims[True].scene
+    fluid = np.nonzero(P.kind[: P.n] == FLUID)[0]
+    d = np.array([nearest_segment(P.x[i], P.z[i], sc.walls, sc.wall_normals)[1] for i in fluid])
+    on_slope = fluid[(d > 0) & (d < 0.6 * sc.dx) & (P.x[fluid] > 6.5) & (P.z[fluid] < -0.1)]
+    i, k = int(on_slope[0]), int(on_slope[-1])
+    assert P.p[k] > 0.0
+    for sim in sims.values():
+        sim.P.p[i] = -20e3
+        sim.P.rho[i] = sim.rho0 - 20e3 / sim.c0 ** 2
+        sim.evaluate()
+    pulled, pushed = (rate_split(sims[t], [i, k]) for t in (True, False))
+    assert pulled[0]["pressure_wall"]["ghost"]["across"] < -100.0  # m/s^2 into the slope
+    assert pushed[0]["pressure_wall"]["ghost"]["across"] >= 0.0
+    for r in pulled + pushed:  # the split mirrors the option
+        for key in ("ax", "az", "drho"):
+            assert r["total"][key] == pytest.approx(r["engine"][key], rel=1e-9, abs=1e-9)
+    for key in ("ax", "az", "drho"):
+        assert pulled[1]["engine"][key] == pushed[1]["engine"][key]

@@ -63,7 +63,10 @@ def rate_split(sim: Simulation, idx) -> list[dict]:
         fv = np.array([kernel_f(v, h, sim.kernel) for v in r2]) * vol[nb]
         kj = kind[nb]
         wall = kj == WALL
-        press = -(p[i] + p[nb]) * fv / rho[i]
+        psum = p[i] + p[nb]
+        if not sim.spec.numerics.ghost_tension:  # a wall that only pushes (engine/kernels/forces.py)
+            psum = np.where(wall, np.maximum(psum, 0.0), psum)
+        press = -psum * fv / rho[i]
         vdotr = np.where(wall, (u[i] - uv[nb]) * dx + (w[i] - wv[nb]) * dz, (u[i] - u[nb]) * dx + (w[i] - w[nb]) * dz)
         visc = visc_c * vdotr / (r2 + eps) * fv / rho[i]
         udotr = (u[i] - u[nb]) * dx + (w[i] - w[nb]) * dz

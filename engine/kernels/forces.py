@@ -19,7 +19,8 @@ N_RATE_COMPONENTS = 6  # pressure x, z; viscous x, z; continuity; diffusion
 
 
 @njit(parallel=True, cache=True)
-def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf, uvg, wvg):
+def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf, uvg, wvg,
+                wall_push_only):
     eps = 0.01 * h * h
     for c in prange(bounds.size - 1):
         b = buf[c]
@@ -53,9 +54,13 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
                 if wall_i:
                     sgr = 2.0 * (gradx[j] * dx + gradz[j] * dz)
                     vdotr = (uvg[i] - u[j]) * dx + (wvg[i] - w[j]) * dz
+                    if wall_push_only and psum < 0.0:
+                        psum = 0.0
                 elif kind[j] == WALL:
                     sgr = 2.0 * (gxi * dx + gzi * dz)
                     vdotr = (ui - uvg[j]) * dx + (wi - wvg[j]) * dz
+                    if wall_push_only and psum < 0.0:
+                        psum = 0.0
                 else:
                     sgr = (gxi + gradx[j]) * dx + (gzi + gradz[j]) * dz
                     vdotr = udotr
@@ -109,10 +114,12 @@ def _rate_finish(first, n, kind, rho, buf, h, c0, rho0, alpha, delta, gravity, a
 
 
 def fluid_rates(first, n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, buf,
-                h, c0, rho0, alpha, delta, gravity, ax, az, drho, uvg, wvg):
+                h, c0, rho0, alpha, delta, gravity, ax, az, drho, uvg, wvg, ghost_tension=True):
     """Rates of fluid particles [first, n) from the half list and pair_f of density_gradient.
 
     uvg, wvg: the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts), indexed
-    as u, w over the ghosts."""
-    _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf, uvg, wvg)
+    as u, w over the ghosts. ghost_tension False: a fluid-ghost pair's pressure sum P_i + P_g is taken
+    as max(P_i + P_g, 0), so a wall pushes and never pulls (numerics.ghost_tension)."""
+    _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf, uvg, wvg,
+                not ghost_tension)
     _rate_finish(first, n, kind, rho, buf, h, c0, rho0, alpha, delta, gravity, ax, az, drho)
