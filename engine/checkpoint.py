@@ -203,18 +203,19 @@ def saved_case(state: dict, spec):
         raise ValueError(f"the checkpoint's case cannot be read by this engine's case spec ({'; '.join(first)})") from e
 
 
-def case_changes(state: dict, spec) -> dict[str, list]:
-    """{dotted field: [the state's value, spec's value]} for each field of the resolved case that differs."""
-    old = _flat(json.loads(saved_case(state, spec).model_dump_json()))
-    new = _flat(json.loads(spec.model_dump_json()))
+def case_changes(saved, spec) -> dict[str, list]:
+    """{dotted field: [saved's value, spec's value]} for each field of two resolved cases that differs."""
+    old = _flat(saved.model_dump(mode="json"))
+    new = _flat(spec.model_dump(mode="json"))
     return {k: [old.get(k), new.get(k)] for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)}
 
 
-def check_compatible(sim, state: dict, restart: bool = False) -> None:
+def check_compatible(sim, state: dict, restart: bool = False) -> dict[str, list]:
     """ValueError when state cannot continue sim (another case, format or observer set, or keys missing).
 
     restart: the case may differ from the state's in RESTART_FIELDS (a fixed dt replaced by the CFL step,
-    a longer run), and in nothing else; a shorter duration must still lie after the state's time."""
+    a longer run), and in nothing else; a shorter duration must still lie after the state's time.
+    Returns the case's changes (`case_changes`; empty unless a restart changed something)."""
     from engine.simulation import PARTICLE_FIELDS
 
     missing_keys = [k for k in REQUIRED + tuple(f"p.{f}" for f in PARTICLE_FIELDS) if k not in state]
@@ -232,10 +233,12 @@ def check_compatible(sim, state: dict, restart: bool = False) -> None:
         raise ValueError(f"checkpoint format {fmt} is not {FORMAT_VERSION}")
     if str(_scalar(state["engine"])) != _engine_version():
         raise ValueError(f"checkpoint is of engine {_scalar(state['engine'])}, this is {_engine_version()}")
-    if saved_case(state, sim.spec).model_dump_json() != sim.spec.model_dump_json():
+    saved = saved_case(state, sim.spec)
+    changes: dict[str, list] = {}
+    if saved.model_dump_json() != sim.spec.model_dump_json():
         if not restart:
             raise ValueError("checkpoint is of another case (its resolved spec differs)")
-        changes = case_changes(state, sim.spec)
+        changes = case_changes(saved, sim.spec)
         fixed = [k for k in changes if k not in RESTART_FIELDS]
         if fixed:
             raise ValueError(f"a restart may change only {', '.join(RESTART_FIELDS)}; the case also differs in "
@@ -257,6 +260,7 @@ def check_compatible(sim, state: dict, restart: bool = False) -> None:
     if lacking:
         raise ValueError(f"checkpoint lacks the record(s) {sorted(lacking)} of this simulation's observers; "
                          "what they collected before the checkpoint would be lost")
+    return changes
 
 
 def load_state(sim, state: dict, restart: bool = False, source: str | None = None) -> None:
@@ -270,13 +274,11 @@ def load_state(sim, state: dict, restart: bool = False, source: str | None = Non
     from engine.neighbors import NeighborList
     from engine.simulation import PARTICLE_FIELDS
 
-    check_compatible(sim, state, restart=restart)
+    changes = check_compatible(sim, state, restart=restart)
     sim.restarts = json.loads(str(_scalar(state["restarts"]))) if "restarts" in state else []
-    if restart:
-        changes = case_changes(state, sim.spec)
-        if changes:
-            sim.restarts.append({"t": float(_scalar(state["t"])), "steps": int(_scalar(state["steps"])),
-                                 "changes": changes, **({"from": source} if source is not None else {})})
+    if changes:
+        sim.restarts.append({"t": float(_scalar(state["t"])), "steps": int(_scalar(state["steps"])),
+                             "changes": changes, **({"from": source} if source is not None else {})})
     P = sim.P
     n = int(_scalar(state["n"]))
     P.reserve(n)

@@ -80,8 +80,9 @@ def _from_checkpoint(path: Path) -> dict:
                 "particle_steps_per_s": n_sum / wall if wall > 0 else None,
                 "wall_s_per_simulated_s": wall / float(st["t"]) if float(st["t"]) > 0 else None,
                 **{k: int(st[k]) for k in ("particles_lost", "wall_corrections") if k in st}}
-    if "restarts" in st and json.loads(str(st["restarts"])):  # engine.checkpoint: restarts with another dt
-        progress["restarts"] = json.loads(str(st["restarts"]))
+    restarts = json.loads(str(st["restarts"])) if "restarts" in st else []  # engine.checkpoint: another dt
+    if restarts:
+        progress["restarts"] = restarts
     n = int(st["n"])
     particles = ({f: np.asarray(st[f"p.{f}"])[:n] for f in ("x", "m", "kind")}
                  if all(f"p.{f}" in st for f in ("x", "m", "kind")) else None)
