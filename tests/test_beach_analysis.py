@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pytest
 
+from engine import waves
 from engine.case import layout
 from engine.cases import builtin_spec
 from engine.diagnostics.runup import RunupSample, SlopeGeometry, highest_wet_point, wall_fraction
@@ -226,6 +227,70 @@ def test_beach_metrics_from_a_synthetic_record():
     assert m["boundary_pressure_noise"] == pytest.approx(math.sqrt((0.03**2 + 0.04**2) / 2))
     assert m["boundary_pressure_noise_over_floor"] == pytest.approx(m["boundary_pressure_noise"] / 0.01)
     assert m["slope_particles_behind"] == 0
+
+
+def test_a_beach_gets_a_reflection_pair_on_its_flat():
+    from validation.analysis import MIN_PAIR_SPACING, reflection_gauges
+
+    for dx in (0.04, 0.02, 0.01):
+        spec = builtin_spec("paper-beach", {"resolution.dx": dx, "numerics.dt": None})
+        lay = layout(spec)
+        (xa, xb), = reflection_gauges(spec)
+        assert xa >= lay.fluid_x0 + dx - 1e-9 and xb <= lay.toe_x - dx + 1e-9 and xa < xb
+        # L/4 (1.17 m) is longer than the 1 m flat: the longest spacing that fits, well above the floor
+        assert xb - xa == pytest.approx(1.0 - 2 * dx)
+        assert (xb - xa) / lay.wavelength > 1.9 * MIN_PAIR_SPACING  # 0.20-0.21 L
+
+
+def test_travel_phase_is_k_dx_on_the_flat_and_grows_up_the_slope():
+    from validation.beach import travel_phase
+
+    spec = builtin_spec("paper-beach", {"resolution.dx": 0.02, "numerics.dt": None})
+    lay = layout(spec)
+    k0 = waves.wavenumber(2.0, 0.7)
+    assert travel_phase(spec, lay.fluid_x0, lay.toe_x) == pytest.approx(k0 * (lay.toe_x - lay.fluid_x0), rel=1e-9)
+    up = travel_phase(spec, lay.toe_x, lay.toe_x + 1.02)
+    k1 = waves.wavenumber(2.0, 0.7 - 1.02 * spec.beach.slope)
+    assert k0 * 1.02 < up < k1 * 1.02
+
+
+def test_g1_read_against_the_incident_wave_of_a_synthetic_partial_standing_wave():
+    """Linear incident and reflected waves shoaled by WKB to G1: the pair on the flat gives back the
+    incident height, and G1's height over the standing-wave factor is the shoaled incident height."""
+    from validation.analysis import reflection
+    from validation.beach import incident_keys, reflected_arrival, travel_phase
+
+    base = builtin_spec("paper-beach", {"resolution.dx": 0.02, "numerics.dt": None, "duration": 40.0})
+    from workflows.runner import with_analysis_gauges
+
+    spec = with_analysis_gauges(base)
+    names = [g.name for g in spec.gauges]
+    xa = spec.gauges[names.index("kr_a")].x
+    T, H, d = 2.0, 0.16, 0.7
+    om = 2 * math.pi / T
+    t = np.arange(0, 40.0 + 1e-9, 0.02)
+    a_i, kr = 0.5 * H * 0.97, 0.15
+    # the reflected wave's phase that puts G1 at an antinode of the envelope: the factor is 1 + kr there
+    eps = 2 * travel_phase(spec, xa, spec.gauges[names.index("G1")].x)
+    eta = np.zeros((t.size, len(names)))
+    for n, g in enumerate(spec.gauges):
+        ph = travel_phase(spec, xa, g.x)
+        ks = math.sqrt(waves.group_velocity(T, d) / waves.group_velocity(T, layout(spec).depth_at(g.x)))
+        eta[:, n] = ks * (a_i * np.cos(ph - om * t) + kr * a_i * np.cos(-ph - om * t + eps))
+    m = incident_keys(spec, t, eta, metrics.wave_height(t, eta[:, names.index("G1")],
+                                                         window=(reflected_arrival(spec, xa), 40.0)))
+    assert m["incident_height_m"] == pytest.approx(2 * a_i, rel=1e-3)
+    assert m["incident_height_ratio"] == pytest.approx(0.97, rel=1e-3)
+    assert m["reflected_height_m"] == pytest.approx(2 * kr * a_i, rel=1e-2)
+    assert m["reflection_factor_G1"] == pytest.approx(1 + kr, rel=1e-3)
+    h1 = metrics.linear_shoaling_height(2 * a_i, T, d, 0.7 - 1.02 * spec.beach.slope)
+    assert m["wave_height_G1_incident_m"] == pytest.approx(h1, rel=2e-3)
+    assert reflection(spec, t, eta)["reflection_coefficient"] == pytest.approx(kr, rel=1e-2)
+    # the window starts once the reflected wave is back: later than the incident wave's own window
+    from validation.analysis import analysis_window
+
+    assert m["incident_window_s"][0] == pytest.approx(reflected_arrival(spec, xa))
+    assert m["incident_window_s"][0] > analysis_window(spec, xa)[0] + T
 
 
 def test_noise_band_is_a_wavelength_centred_on_r1_edge():

@@ -162,6 +162,39 @@ def test_goda_suzuki_recovers_reflection(kr):
     assert res["a_reflected"] == pytest.approx(kr * a_i, abs=1e-4 * a_i)
 
 
+def test_wave_components_are_the_complex_amplitudes_goda_suzuki_measures():
+    k = waves.wavenumber(T, 0.5)
+    L = 2 * math.pi / k
+    t = _time(n_periods=20)
+    x1, dl, a_i, a_r, eps_i, eps_r = 2.3, 0.21 * L, 0.05, 0.012, 0.4, -1.1
+    e1 = _incident_reflected(t, x1, a_i, a_r, k, eps_i, eps_r, second=0.004)
+    e2 = _incident_reflected(t, x1 + dl, a_i, a_r, k, eps_i, eps_r, second=0.004)
+    win = (2 * T, 18 * T)
+    z_i, z_r = metrics.wave_components(t, [e1, e2], [x1, x1 + dl], k, T, window=win)
+    # a cos(k x - w t + e) = Re[a e^{-i (k x + e)} e^{i w t}], a cos(k x + w t + e) = Re[a e^{+i (k x + e)} e^{i w t}]
+    assert z_i == pytest.approx(a_i * np.exp(-1j * (k * x1 + eps_i)), abs=1e-6)
+    assert z_r == pytest.approx(a_r * np.exp(1j * (k * x1 + eps_r)), abs=1e-6)
+    gs = metrics.goda_suzuki(t, e1, e2, dl, k, T, window=win)
+    assert abs(z_i) == pytest.approx(gs["a_incident"], rel=1e-9)
+    assert abs(z_r) == pytest.approx(gs["a_reflected"], rel=1e-9)
+
+
+@pytest.mark.parametrize("x", [0.0, 0.37, 1.9])
+def test_standing_wave_factor_is_the_first_harmonic_there_over_the_incident(x):
+    k = waves.wavenumber(T, 0.5)
+    t = _time(n_periods=20)
+    x1, a_i, a_r = 2.3, 0.05, 0.015
+    e1 = _incident_reflected(t, x1, a_i, a_r, k)
+    e2 = _incident_reflected(t, x1 + 0.8, a_i, a_r, k)
+    z_i, z_r = metrics.wave_components(t, [e1, e2], [x1, x1 + 0.8], k, T)
+    A, B = metrics.harmonic_amplitudes(t, _incident_reflected(t, x1 + x, a_i, a_r, k), T)
+    fac = metrics.standing_wave_factor(z_i, z_r, k * x)
+    assert fac == pytest.approx(math.hypot(A, B) / a_i, rel=1e-6)
+    assert 1 - a_r / a_i - 1e-9 <= fac <= 1 + a_r / a_i + 1e-9
+    with pytest.raises(ValueError):
+        metrics.standing_wave_factor(0.0, z_r, 0.0)
+
+
 def test_goda_suzuki_spacing_checked():
     k = waves.wavenumber(T, 0.5)
     L = 2 * math.pi / k

@@ -14,6 +14,7 @@ from engine.case import CaseSpec, layout
 from engine.waves.stokes import group_velocity
 from engine.waves.theory import wave_eta_series, wave_tuple
 from validation import metrics
+from validation.beach import reflected_arrival
 
 METRIC_KEYS = ("mae_a", "mae_p", "n_extrema", "reflection_coefficient", "wave_height_m",
                "wave_height_ref_m", "water_level_drift_m", "mass_change_rel")
@@ -102,17 +103,35 @@ def analyse(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, mass: np.ndarray
 
 
 def reflection_gauges(spec: CaseSpec) -> list[tuple[float, float]] | None:
-    """A gauge pair in the fluid zone for Goda-Suzuki: dl = L/4 around the zone's centre."""
+    """A gauge pair in the fluid zone (up to a beach's toe) for Goda-Suzuki: dl = L/4 around the zone's
+    centre, or, where L/4 does not fit, the longest spacing that does (one dx0 inside each end), down to
+    MIN_PAIR_SPACING L; below that, none. paper-beach's 1 m flat takes dl = 0.98 m = 0.21 L at 0.01 m."""
     if spec.scene == "still_water":
         return None
     lay = layout(spec)
     L = lay.wavelength
-    dl = 0.25 * L
+    dx = spec.resolution.dx
     x_end = lay.fluid_x1 if lay.toe_x is None else lay.toe_x
-    if x_end - lay.fluid_x0 < dl + 2 * spec.resolution.dx:
+    dl = min(0.25 * L, x_end - lay.fluid_x0 - 2 * dx)
+    if dl < MIN_PAIR_SPACING * L:
         return None
     xc = 0.5 * (lay.fluid_x0 + x_end)
     return [(xc - dl / 2, xc + dl / 2)]
+
+
+MIN_PAIR_SPACING = 0.1
+"""The shortest gauge spacing (in wavelengths) reflection_gauges places; references.md allows 0.05 L, but
+the Goda-Suzuki denominator sin(k dl) halves from 0.2 L to 0.05 L and with it the noise it tolerates."""
+
+
+def reflection_window(spec: CaseSpec, xa: float, xb: float) -> tuple[float, float]:
+    """The reflection pair's window: analysis_window at the far gauge; on a beach, not before the wave the
+    slope reflects is back at the near gauge (ramp + travel to the still-water shoreline and back + one
+    period, validation.beach.reflected_arrival), since until then the pair sees the incident wave alone."""
+    win = analysis_window(spec, xb)
+    if spec.analysis.window is None and spec.scene != "still_water" and layout(spec).toe_x is not None:
+        win = (min(max(win[0], reflected_arrival(spec, xa)), spec.duration), win[1])
+    return win
 
 
 def reflection(spec: CaseSpec, times: np.ndarray, eta: np.ndarray) -> dict:
@@ -122,7 +141,7 @@ def reflection(spec: CaseSpec, times: np.ndarray, eta: np.ndarray) -> dict:
     ia, ib = names.index("kr_a"), names.index("kr_b")
     xa, xb = spec.gauges[ia].x, spec.gauges[ib].x
     k = wave_tuple(spec.wave, spec.water_depth)[3]  # the theory's own k (the stream function's is not linear)
-    win = analysis_window(spec, xb)
+    win = reflection_window(spec, xa, xb)
     win = (win[0], min(win[1], float(times[-1]) if times.size else 0.0))
     if win[1] - win[0] < 2 * spec.wave.period:
         return {"reflection_coefficient": None, "reflection_coefficient_reason": "analysis window too short"}

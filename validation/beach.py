@@ -200,6 +200,65 @@ def steady_start(spec: CaseSpec, x: float) -> float:
     return spec.wave.ramp_periods * T + travel_time(spec, x) + T
 
 
+def reflected_arrival(spec: CaseSpec, x: float) -> float:
+    """Time (s) after which the wave the slope reflects is fully ramped up at x (seaward of the
+    shoreline): ramp + travel from the open boundary (x = 0, as validation.analysis.analysis_window
+    counts it) to the still-water shoreline and back to x + one period."""
+    T = spec.wave.period
+    xs = shoreline_x(spec)
+    there = travel_time(spec, xs, x_from=0.0)
+    back = there - travel_time(spec, x, x_from=0.0)
+    return spec.wave.ramp_periods * T + there + back + T
+
+
+def travel_phase(spec: CaseSpec, x0: float, x1: float) -> float:
+    """The integral of k dx (rad) from x0 to x1 over the tank's depth, k from linear dispersion at the
+    local depth (the WKB phase of a slowly shoaling wave); where the water is shallower than 2 dx0 the
+    shallow-water k of that depth is used, as travel_time does."""
+    if x1 == x0:
+        return 0.0
+    lay = layout(spec)
+    T = spec.wave.period
+    d_min = 2 * spec.resolution.dx
+    xs = np.linspace(x0, x1, 200)
+    ks = [wavenumber(T, d) if d > d_min else 2 * math.pi / T / math.sqrt(G * d_min)
+          for d in (lay.depth_at(float(x)) for x in xs)]
+    return float(np.trapezoid(ks, xs) if hasattr(np, "trapezoid") else np.trapz(ks, xs))
+
+
+def incident_keys(spec: CaseSpec, times, eta, wave_height_g1: float | None) -> dict:
+    """The incident and reflected waves on the flat (the reflection pair kr_a, kr_b), and G1 read
+    against them: a gauge on the slope records the incident wave and the one the slope reflects
+    together, while linear shoaling predicts the incident wave alone.
+
+    incident_height_m (2 |Z_I| at kr_a, first harmonic) and its ratio to the case's H; reflection_factor_G1,
+    |Z_I + Z_R| / |Z_I| carried to G1 by the WKB phase (metrics.standing_wave_factor: how much the
+    partial standing wave raises or lowers G1's first harmonic); wave_height_G1_incident_m, G1's measured
+    height over that factor, an estimate of the incident wave's height there."""
+    names = [g.name for g in spec.gauges]
+    if "kr_a" not in names or "kr_b" not in names:
+        return {"incident_height_m": None, "incident_height_m_reason": "no reflection gauge pair (kr_a, kr_b)"}
+    ia, ib = names.index("kr_a"), names.index("kr_b")
+    xa, xb = spec.gauges[ia].x, spec.gauges[ib].x
+    T = spec.wave.period
+    t_end = float(times[-1]) if times.size else 0.0
+    win = (reflected_arrival(spec, xa), t_end)
+    if win[1] - win[0] < 2 * T:
+        return {"incident_height_m": None,
+                "incident_height_m_reason": "no two periods after the reflected wave is back at kr_a"}
+    k = wavenumber(T, spec.water_depth)
+    z_i, z_r = metrics.wave_components(times, [eta[:, ia], eta[:, ib]], [xa, xb], k, T, window=win)
+    out = {"incident_height_m": 2 * abs(z_i), "incident_height_ratio": 2 * abs(z_i) / spec.wave.height,
+           "reflected_height_m": 2 * abs(z_r), "incident_window_s": list(win)}
+    gi = _gauge_index(spec, "G1", 0)
+    if gi is not None and abs(z_i) > 0:
+        fac = metrics.standing_wave_factor(z_i, z_r, travel_phase(spec, xa, spec.gauges[gi].x))
+        out["reflection_factor_G1"] = fac
+        if wave_height_g1 is not None:
+            out["wave_height_G1_incident_m"] = wave_height_g1 / fac
+    return out
+
+
 # ------------------------------------------------------------------- run-up
 
 DESPIKE_SAMPLES = 5
@@ -534,6 +593,9 @@ def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None
                 # radiation-stress set-down of the measured wave at the gauge's depth, to read the mean
                 # level against (water_level_drift_m counts it as drift)
                 out[f"setdown_{label}_m"] = metrics.wave_setdown(out[f"wave_height_{label}_m"], T, d_g)
+        out.update(incident_keys(spec, times, eta, out.get("wave_height_G1_m")))
+        if out.get("wave_height_G1_incident_m") is not None and out.get("shoaling_G1_m"):
+            out["wave_height_G1_incident_ratio"] = out["wave_height_G1_incident_m"] / out["shoaling_G1_m"]
         # the level at the slope gauges less the set-down their measured wave explains: what of
         # water_level_drift_m is not the wave's physics (paper-beach at 0.02 m: G2's mean level -11.6 mm
         # against a set-down of -11.7 mm)

@@ -315,6 +315,23 @@ def mansard_funke(t, etas, xs, k, period, window=None):
             raise ValueError(
                 f"Mansard-Funke: spacing X1{n + 1} = {abs(xs[n] - xs[0]):.4f} m is within 0.05 L "
                 f"of a multiple of L/2 (L = {L:.4f} m)")
+    z_i, z_r = wave_components(t, etas, xs, k, period, window)
+    a_i, a_r = float(abs(z_i)), float(abs(z_r))
+    return {"a_incident": a_i, "a_reflected": a_r, "kr": a_r / a_i if a_i > 0 else float("nan")}
+
+
+def wave_components(t, etas, xs, k, period, window=None):
+    """Complex first-harmonic amplitudes (Z_I, Z_R) of the incident and the reflected wave at x = xs[0].
+
+    The model of :func:`mansard_funke`: each record's first harmonic Z_n = A_n - i B_n
+    (:func:`harmonic_amplitudes`), Z_n = Z_I exp(-i k (x_n - x_0)) + Z_R exp(+i k (x_n - x_0)), so that
+    eta = Re[Z e^{i w t}]; solved by least squares, exactly for two gauges (then |Z_I|, |Z_R| are
+    Goda-Suzuki's a_incident, a_reflected). No spacing check: the callers make theirs.
+    """
+    _require_positive(k=k)
+    xs = np.asarray(xs, dtype=np.float64)
+    if len(etas) != xs.size or xs.size < 2:
+        raise ValueError("wave_components needs at least two records and as many positions")
     Z = np.empty(xs.size, dtype=np.complex128)
     for n, e in enumerate(etas):
         A, B = harmonic_amplitudes(t, e, period, window)
@@ -322,8 +339,18 @@ def mansard_funke(t, etas, xs, k, period, window=None):
     x = xs - xs[0]
     M = np.column_stack([np.exp(-1j * float(k) * x), np.exp(1j * float(k) * x)])
     sol, *_ = np.linalg.lstsq(M, Z, rcond=None)
-    a_i, a_r = float(abs(sol[0])), float(abs(sol[1]))
-    return {"a_incident": a_i, "a_reflected": a_r, "kr": a_r / a_i if a_i > 0 else float("nan")}
+    return complex(sol[0]), complex(sol[1])
+
+
+def standing_wave_factor(z_incident, z_reflected, phase):
+    """|Z_I e^{-i phase} + Z_R e^{+i phase}| / |Z_I|: the first-harmonic height of an incident and a
+    reflected wave together, over the incident wave's, a travel phase (rad; k x on a flat bottom, the
+    integral of k dx over varying depth) away from where Z_I and Z_R are given. Linear shoaling scales
+    both waves alike, so it cancels from the ratio."""
+    zi = complex(z_incident)
+    if zi == 0:
+        raise ValueError("standing_wave_factor needs a nonzero incident amplitude")
+    return float(abs(zi * np.exp(-1j * phase) + complex(z_reflected) * np.exp(1j * phase)) / abs(zi))
 
 
 # ---------------------------------------------------------------------------
