@@ -72,7 +72,8 @@ def checks(spec, beach: dict, still: dict | None) -> dict:
                 "wave_height_G2_m", "shoaling_G2_m", "water_level_drift_m", "water_level_drift_net_m",
                 "mean_level_G1_m", "setdown_G1_m", "mean_level_G2_m", "setdown_G2_m", "boundary_pressure_noise",
                 "boundary_pressure_noise_hf", "boundary_pressure_noise_linear", "slope_particles_behind",
-                "wall_time_s", "particles"):
+                "wall_time_s", "particles", "reflection_coefficient", "incident_height_m", "incident_height_ratio",
+                "reflection_factor_G1", "wave_height_G1_incident_m", "wave_height_G1_incident_ratio"):
         res[key] = beach.get(key)
     if "runup_m" not in beach:
         res["error"] = ("summary.json has no beach keys: run_case does not merge validation.beach.beach_metrics "
@@ -121,6 +122,10 @@ def report(r: dict) -> str:
         f"  G1 height {_fmt(r['wave_height_G1_m'], ' m')} vs linear shoaling {_fmt(r['shoaling_G1_m'], ' m')}"
         f" (ratio {_fmt(r['wave_height_G1_ratio'])}); G2 {_fmt(r['wave_height_G2_m'], ' m')} vs "
         f"{_fmt(r['shoaling_G2_m'], ' m')}",
+        f"  on the flat (kr_a, kr_b): incident height {_fmt(r.get('incident_height_m'), ' m')} "
+        f"({_fmt(r.get('incident_height_ratio'))} H), K_r {_fmt(r.get('reflection_coefficient'))}; G1's "
+        f"standing-wave factor {_fmt(r.get('reflection_factor_G1'))}, G1 incident estimate "
+        f"{_fmt(r.get('wave_height_G1_incident_m'), ' m')} (ratio to shoaling {_fmt(r.get('wave_height_G1_incident_ratio'))})",
         f"  water-level drift {_fmt(r['water_level_drift_m'], ' m')}; less the set-down of the measured wave "
         f"{_fmt(r['water_level_drift_net_m'], ' m')} (mean level G1 {_fmt(r['mean_level_G1_m'], ' m')}, set-down "
         f"{_fmt(r['setdown_G1_m'], ' m')}; G2 {_fmt(r['mean_level_G2_m'], ' m')}, {_fmt(r['setdown_G2_m'], ' m')})",
