@@ -88,6 +88,16 @@ def paper_stokes_spec(n_target: int):
     return spec
 
 
+def with_kernel(spec, kernel: str):
+    """The same case with numerics.kernel set (method.md: the Gaussian, 3h, is the default; Wendland C2,
+    2h, the cheaper option): the pair evaluations per second compare kernels of different support."""
+    from engine.case import CaseSpec
+
+    data = spec.model_dump(mode="json")
+    data["numerics"] = {**data["numerics"], "kernel": kernel}
+    return CaseSpec.model_validate(data)
+
+
 # ------------------------------------------------------------- measuring
 
 def memory_per_particle(sim) -> float:
@@ -223,6 +233,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scene", choices=("still_water", "paper_stokes", "both"), default="both")
     ap.add_argument("--dx", type=float, default=0.01, help="still-water particle spacing (m)")
     ap.add_argument("--tiny", action="store_true", help="CI smoke run: ~2,000 particles, a few steps")
+    ap.add_argument("--kernel", choices=("gaussian", "wendland"), default="gaussian",
+                    help="smoothing kernel (numerics.kernel; default the method's Gaussian)")
     a = ap.parse_args(argv)
     if a.tiny:
         particles, threads, steps = a.particles or [2000], a.threads or [numba.config.NUMBA_NUM_THREADS], a.steps or 3
@@ -234,11 +246,12 @@ def main(argv: list[str] | None = None) -> int:
             ap.error(f"--threads {t}: this process allows 1..{tmax} (NUMBA_NUM_THREADS)")
     scenes = ("still_water", "paper_stokes") if a.scene == "both" else (a.scene,)
     print(machine())
-    print(f"warm-up {a.warmup} step(s) untimed; phases from Simulation.timings; "
+    print(f"kernel {a.kernel}; warm-up {a.warmup} step(s) untimed; phases from Simulation.timings; "
           "pair-evals = pairs (mobile i, any j) within the kernel support x 2 evaluations per step")
     for scene in scenes:
         for n in particles:
-            spec = still_water_spec(n, a.dx) if scene == "still_water" else paper_stokes_spec(n)
+            spec = with_kernel(still_water_spec(n, a.dx) if scene == "still_water" else paper_stokes_spec(n),
+                               a.kernel)
             for t in threads:
                 try:
                     r = measure(spec, t, steps, a.warmup)

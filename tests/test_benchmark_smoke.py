@@ -23,3 +23,23 @@ def test_tiny_benchmark_prints_particle_steps_per_second():
         assert phase in out.stdout
     # paper_stokes either ran or said why not
     assert re.search(r"^paper_stokes( |: open boundary not available)", out.stdout, re.M), out.stdout
+
+
+def _pairs_per_particle_step(*args):
+    out = subprocess.run([sys.executable, "-m", "benchmarks.throughput", "--tiny", "--scene", "still_water", *args],
+                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    row = next(ln for ln in out.stdout.splitlines() if ln.startswith("still_water "))
+    ps = float(re.search(r"particle-steps/s\s+([\d,]+)", row).group(1).replace(",", ""))
+    pe = float(re.search(r"pair-evals/s\s+([\d,]+)", row).group(1).replace(",", ""))
+    return pe / ps, out.stdout
+
+
+def test_the_benchmark_takes_the_kernel_and_counts_its_support():
+    """--kernel wendland: the pair evaluations follow the support, 2h against the Gaussian's 3h. On the
+    square lattice at h = 1.2 dx0 that is 20 neighbours within 2.4 dx0 against 36 within 3.6 dx0 (0.56;
+    the continuum's (2/3)^2 = 0.44); a tiny tank, mostly surface and walls, measured 0.65."""
+    gauss, _ = _pairs_per_particle_step()
+    wend, text = _pairs_per_particle_step("--kernel", "wendland")
+    assert "kernel wendland" in text
+    assert 0.45 < wend / gauss < 0.75, (wend, gauss)
