@@ -102,6 +102,7 @@ def state_dict(sim) -> dict:
         "wall_time_s": float(elapsed_wall_s(sim)),
         "numba_threads": int(_numba_threads()),
         "restarts": json.dumps(getattr(sim, "restarts", [])),
+        "density_excursions": json.dumps({"record": sim.density_excursions, "open": sim._excursion}),
     }
     for name in PARTICLE_FIELDS:
         st[f"p.{name}"] = _rows(getattr(P, name), n)
@@ -330,6 +331,9 @@ def load_state(sim, state: dict, restart: bool = False, source: str | None = Non
         sim.wall_corrections = int(_scalar(state["wall_corrections"]))
     if "particles_lost" in state:
         sim.particles_lost = int(_scalar(state["particles_lost"]))
+    if "density_excursions" in state:  # older checkpoints: none recorded (the band stopped runs at once)
+        ex = json.loads(str(_scalar(state["density_excursions"])))
+        sim.density_excursions, sim._excursion = ex["record"], ex["open"]
     sim.wall_before_s = float(_scalar(state["wall_time_s"]))
     # schedules and samples
     sim.sampler.next_time = float(_scalar(state["sampler.next_time"]))

@@ -17,7 +17,8 @@ import numpy as np
 
 from engine.case import CaseSpec
 from engine.diagnostics.gauges import probe_values, surface_levels
-from engine.diagnostics.guard import REASONS, PhysicsGuard, field_extremes
+from engine.diagnostics.guard import (DENSITY_BAND, DENSITY_HARD_BAND, MAX_EXCURSIONS_KEPT, REASONS, PhysicsGuard,
+                                      field_extremes)
 from engine.integrators import corrector, predictor, save_state
 from engine.kernels.density_gradient import density_gradient, volumes
 from engine.kernels.forces import DEAD, FLUID, WALL, fluid_rates
@@ -186,6 +187,10 @@ class Simulation:
         self.wall_corrections = 0  # particle corrections of the no-penetration rule, run total
         self.particles_lost = 0  # particles deleted for leaving the domain box, run total
         self.restarts: list[dict] = []  # restarts from a state of another time stepping (engine.checkpoint)
+        # spells of fluid density outside DENSITY_BAND that ended in it (impacts): count, the first
+        # MAX_EXCURSIONS_KEPT of them, and the one open now (engine.diagnostics.guard, _guard)
+        self.density_excursions: dict = {"count": 0, "longest_s": 0.0, "rho_min": 1.0, "rho_max": 1.0, "list": []}
+        self._excursion: dict | None = None
         self.nu = self.alpha * self.h * self.c0 / (2 * (2 + 2))
         self.t = 0.0
         self.steps = 0
@@ -371,15 +376,69 @@ class Simulation:
         umax, amax, rmin, rmax, bad = field_extremes(P.ng, P.n, P.kind, P.u, P.w, P.rho, P.ax, P.az)
         if bad:
             raise Diverged("nan", self.t, f"{bad} fluid particle(s) with non-finite fields")
-        if rmin < 0.8 * self.rho0 or rmax > 1.2 * self.rho0:
-            s = slice(P.ng, P.n)
-            dev = np.where(P.kind[s] == FLUID, np.abs(P.rho[s] - self.rho0), 0.0)
-            i = P.ng + int(np.argmax(dev))
-            raise Diverged("density_out_of_band", self.t,
-                           f"rho/rho0 in [{rmin / self.rho0:.3f}, {rmax / self.rho0:.3f}], worst at x = {P.x[i]:.3f} m, z = {P.z[i]:.3f} m")
+        lo, hi = rmin / self.rho0, rmax / self.rho0
+        if lo < DENSITY_BAND[0] or hi > DENSITY_BAND[1]:
+            self._density_excursion(lo, hi)
+        elif self._excursion is not None:
+            self._end_excursion()
         if P.n - P.ng > 2 * (self.n_initial - P.ng):
             raise Diverged("particle_count_runaway", self.t, f"{P.n - P.ng} mobile particles, started with {self.n_initial - P.ng}")
         self._umax, self._amax = umax, amax
+
+    def _worst_density(self) -> tuple[float, float]:
+        P = self.P
+        s = slice(P.ng, P.n)
+        dev = np.where(P.kind[s] == FLUID, np.abs(P.rho[s] - self.rho0), 0.0)
+        i = P.ng + int(np.argmax(dev))
+        return float(P.x[i]), float(P.z[i])
+
+    def _density_excursion(self, lo: float, hi: float) -> None:
+        """Fluid density outside DENSITY_BAND this step: stop the run past DENSITY_HARD_BAND, or when the
+        spell has lasted longer than numerics.density_excursion_acoustic h/c0; else keep it open."""
+        x, z = self._worst_density()
+        where = f"rho/rho0 in [{lo:.3f}, {hi:.3f}], worst at x = {x:.3f} m, z = {z:.3f} m"
+        limit = self.density_excursion_limit_s
+        if limit == 0:  # numerics.density_excursion_acoustic = 0: the band stops the run at once
+            raise Diverged("density_out_of_band", self.t, where)
+        if lo < DENSITY_HARD_BAND[0] or hi > DENSITY_HARD_BAND[1]:
+            raise Diverged("density_out_of_band", self.t, f"{where}, past [{DENSITY_HARD_BAND[0]}, {DENSITY_HARD_BAND[1]}]")
+        ex = self._excursion
+        if ex is None:
+            ex = self._excursion = {"t": self.t, "duration_s": 0.0, "steps": 0, "rho_min": lo, "rho_max": hi,
+                                    "x": x, "z": z}
+        ex["duration_s"] = self.t - ex["t"]
+        ex["steps"] += 1
+        if hi > ex["rho_max"] or lo < ex["rho_min"]:
+            ex["x"], ex["z"] = x, z
+        ex["rho_min"], ex["rho_max"] = min(ex["rho_min"], lo), max(ex["rho_max"], hi)
+        if ex["duration_s"] > limit:
+            raise Diverged("density_out_of_band", self.t,
+                           f"{where}; out of the band since t = {ex['t']:.4f} s ({1e3 * ex['duration_s']:.2f} ms > "
+                           f"{self.spec.numerics.density_excursion_acoustic:g} h/c0 = {1e3 * limit:.2f} ms)")
+
+    def _end_excursion(self) -> None:
+        ex, rec = self._excursion, self.density_excursions
+        ex["duration_s"] = self.t - ex["t"]
+        rec["count"] += 1
+        rec["longest_s"] = max(rec["longest_s"], ex["duration_s"])
+        rec["rho_min"], rec["rho_max"] = min(rec["rho_min"], ex["rho_min"]), max(rec["rho_max"], ex["rho_max"])
+        if len(rec["list"]) < MAX_EXCURSIONS_KEPT:
+            rec["list"].append(ex)
+        self._excursion = None
+
+    def density_excursion_report(self) -> dict:
+        """The density excursions of the run so far: count, longest (s), extremes (rho/rho0), the first
+        MAX_EXCURSIONS_KEPT (start t, duration, steps, extremes, where), the one still open, the band and limit."""
+        rec = self.density_excursions
+        return {**rec, "list": [dict(e) for e in rec["list"]],
+                "open": dict(self._excursion) if self._excursion is not None else None,
+                "band": list(DENSITY_BAND), "hard_band": list(DENSITY_HARD_BAND),
+                "limit_s": self.density_excursion_limit_s}
+
+    @property
+    def density_excursion_limit_s(self) -> float:
+        """How long fluid density may stay outside DENSITY_BAND (an impact): numerics.density_excursion_acoustic h/c0."""
+        return self.spec.numerics.density_excursion_acoustic * self.h / self.c0
 
     def step(self, dt_limit: float = math.inf) -> float:
         P = self.P
@@ -505,5 +564,6 @@ class Simulation:
             extra={**(self.boundary.report() if self.boundary is not None else {}),
                    "wall_slip": "no_slip" if self.no_slip else "free_slip",
                    **({"wall_corrections": self.wall_corrections} if self.no_penetration else {}),
-                   **({"particles_lost": self.particles_lost} if self.lost_allowed else {})},
+                   **({"particles_lost": self.particles_lost} if self.lost_allowed else {}),
+                   "density_excursions": self.density_excursion_report()},
         )

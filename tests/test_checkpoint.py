@@ -431,3 +431,22 @@ def test_a_state_saved_before_an_option_was_added_still_loads():
     case["numerics"]["retired_option"] = 1.0
     with pytest.raises(ValueError, match="cannot be read"):
         check_compatible(Simulation(spec), {**state, "case": json.dumps(case)})
+
+
+def test_density_excursions_travel_in_the_checkpoint(tmp_path):
+    """The record of density spells outside [0.8, 1.2] rho0, and one still open, resume with the run, so a
+    resumed run keeps counting the same spell towards numerics.density_excursion_acoustic h/c0."""
+    spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 1.0})
+    sim = Simulation(spec)
+    sim.step()
+    sim.density_excursions = {"count": 2, "longest_s": 6.5e-4, "rho_min": 0.93, "rho_max": 1.256,
+                              "list": [{"t": 0.1, "duration_s": 6.5e-4, "steps": 9, "rho_min": 0.95,
+                                        "rho_max": 1.256, "x": 0.4, "z": -0.1}]}
+    sim._excursion = {"t": sim.t, "duration_s": 0.0, "steps": 1, "rho_min": 1.0, "rho_max": 1.21, "x": 0.5, "z": -0.2}
+    path = tmp_path / "checkpoint.npz"
+    checkpoints.write_checkpoint(path, state_dict(sim))
+    fresh = Simulation(spec)
+    load_state(fresh, checkpoints.read_checkpoint(path))
+    assert fresh.density_excursions == sim.density_excursions
+    assert fresh._excursion == sim._excursion
+    assert fresh.density_excursion_report()["open"]["rho_max"] == 1.21

@@ -55,8 +55,16 @@ def load_run(run_dir: Path, prefer_checkpoint: bool = False) -> dict:
     if (run_dir / "summary.json").exists():
         s = json.loads((run_dir / "summary.json").read_text())
         progress = {k: s.get(k) for k in ("status", "t_end", "steps", "wall_time_s", "particle_steps_per_s")}
+        if s.get("density_excursions"):
+            progress["density_excursions"] = excursion_headline(s["density_excursions"])
     return {"spec": spec, "source": "gauges.nc", "times": times, "eta": eta, "mass": mass,
             "beach": beach, "progress": progress}
+
+
+def excursion_headline(ex: dict) -> dict:
+    """count, longest (ms), rho/rho0 extremes of a run's density excursions, and the one open, if any."""
+    return {"count": ex["count"], "longest_ms": round(1e3 * ex["longest_s"], 3),
+            "rho_min": round(ex["rho_min"], 4), "rho_max": round(ex["rho_max"], 4), "open": ex.get("open")}
 
 
 def _from_checkpoint(path: Path) -> dict:
@@ -80,6 +88,9 @@ def _from_checkpoint(path: Path) -> dict:
                 "particle_steps_per_s": n_sum / wall if wall > 0 else None,
                 "wall_s_per_simulated_s": wall / float(st["t"]) if float(st["t"]) > 0 else None,
                 **{k: int(st[k]) for k in ("particles_lost", "wall_corrections") if k in st}}
+    if "density_excursions" in st:  # engine.simulation: spells of density outside [0.8, 1.2] rho0 that relaxed
+        ex = json.loads(str(st["density_excursions"]))
+        progress["density_excursions"] = excursion_headline({**ex["record"], "open": ex["open"]})
     restarts = json.loads(str(st["restarts"])) if "restarts" in st else []  # engine.checkpoint: another dt
     if restarts:
         progress["restarts"] = restarts

@@ -138,7 +138,8 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         **metrics,
         "warnings": case_warnings(spec),
         "timings_s": res.timings,
-        "boundary": res.extra,
+        "density_excursions": res.extra.get("density_excursions"),
+        "boundary": {k: v for k, v in res.extra.items() if k != "density_excursions"},
         **({"checkpoints": {**(ckpt.report() if ckpt else {}), "resumed_from_t": resumed_from,
                             **({"restarts": sim.restarts} if sim.restarts else {})}}
            if ckpt is not None or resumed_from is not None or sim.restarts else {}),

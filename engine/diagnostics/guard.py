@@ -42,6 +42,11 @@ def field_extremes(first, n, kind, u, w, rho, ax, az):
     return math.sqrt(umax), math.sqrt(amax), rmin, rmax, bad
 
 
+DENSITY_BAND = (0.8, 1.2)  # rho/rho0: outside it for longer than numerics.density_excursion_acoustic h/c0 stops a run
+DENSITY_HARD_BAND = (0.7, 1.3)  # rho/rho0: outside it stops a run at once
+MAX_EXCURSIONS_KEPT = 100  # density excursions listed in the report (all are counted)
+
+
 # ------------------------------------------------------------- slow checks
 # Bounds of the checks made on the samples (every gauge sample, see PhysicsGuard).
 LEVEL_DRIFT_OVER_H = 0.5  # waves: the period-mean level may drift by at most 0.5 H

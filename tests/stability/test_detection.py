@@ -53,7 +53,7 @@ def nan_velocity(sim):
 
 
 def overdense(sim):
-    sim.P.rho[_centre(sim)] = 1.3 * sim.rho0
+    sim.P.rho[_centre(sim)] = 1.35 * sim.rho0  # past the hard band [0.7, 1.3]: caught at once
 
 
 def far_away(sim):
@@ -158,3 +158,41 @@ def test_the_same_case_without_a_fault_completes():
     for overrides in ({}, {"numerics.dt": 8.0e-4}):
         res = Simulation(_still(**overrides, duration=2.0)).run()
         assert res.status == "completed", res.reason
+
+
+def test_an_impact_that_relaxes_is_reported_and_the_run_goes_on():
+    """One particle set to 1.25 rho0 once (inside the hard band, outside [0.8, 1.2]): the field relaxes
+    within numerics.density_excursion_acoustic h/c0, the run completes, and the spell is reported."""
+    spec = _still(duration=0.6)
+    sim, res = _run_with(lambda s: s.P.rho.__setitem__(_centre(s), 1.25 * s.rho0), spec)
+    assert res.status == "completed", res.reason
+    ex = res.extra["density_excursions"]
+    assert ex["count"] == 1 and ex["open"] is None
+    (spell,) = ex["list"]
+    assert spell["t"] == pytest.approx(T_INJECT, abs=0.02) and spell["rho_max"] == pytest.approx(1.25, rel=1e-9)
+    assert 0 < spell["duration_s"] <= sim.density_excursion_limit_s and spell["steps"] >= 1
+    assert abs(spell["x"] - 0.5) < 0.06 and abs(spell["z"] + 0.25) < 0.06
+    assert ex["limit_s"] == pytest.approx(10 * sim.h / sim.c0)
+
+
+def test_density_held_out_of_the_band_stops_the_run_after_the_impact_time():
+    """The same particle held at 1.25 rho0 every step: caught once the spell outlasts 10 h/c0; with
+    numerics.density_excursion_acoustic = 0 (the rule before session 14) at the first step."""
+    def hold(s):
+        s.P.rho[_centre(s)] = 1.25 * s.rho0
+
+    for acoustic in (10.0, 0.0):
+        sim = Simulation(_still(duration=0.6, **{"numerics.density_excursion_acoustic": acoustic}))
+        evaluate = sim.evaluate
+
+        def evaluate_and_hold(sim=sim, evaluate=evaluate):  # the guard reads the state after each evaluation
+            evaluate()
+            if sim.t >= T_INJECT - 1e-9:
+                hold(sim)
+
+        sim.evaluate = evaluate_and_hold
+        res = sim.run()
+        assert res.status == "diverged" and res.reason_code == "density_out_of_band", res.reason
+        limit = acoustic * sim.h / sim.c0
+        assert T_INJECT + limit - 0.002 <= res.t_end <= T_INJECT + limit + 0.01, (res.t_end, limit)
+        assert ("out of the band since" in res.reason) == (acoustic > 0)
