@@ -315,6 +315,36 @@ def test_a_run_with_snapshots_resumes_with_its_files(tmp_path):
         check_compatible(sim3, state)
 
 
+def test_a_run_with_snapshots_resumes_from_another_working_directory(tmp_path, monkeypatch):
+    """The record keeps the snapshot paths as the writing run named them (here relative to its working
+    directory); a run resumed elsewhere, with the output directory given as an absolute path, still
+    rewrites the VTK series, reads the earlier picture snapshot and lists every file under out/snapshots."""
+    from workflows.beach_observers import attach_beach_observers, write_beach_outputs
+
+    spec = builtin_spec("still-water", {"beach": {"slope": 1 / 6, "toe_distance": 0.5}, "duration": 1.0,
+                                        "resolution": {"dx": 0.025}, "gauges": [{"name": "flat", "x": 0.25}],
+                                        "probes": []})
+    monkeypatch.chdir(tmp_path)
+    sim = Simulation(spec)
+    attach_beach_observers(sim, spec, snapshots=True, out_dir=Path("snapshots"))
+    saved: dict = {}
+    sim.add_checkpointer(0.78, lambda s: saved.setdefault("state", state_dict(s)))
+    assert sim.run().status == "completed"
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    sim2 = Simulation(spec)
+    rec2 = attach_beach_observers(sim2, spec, snapshots=True, out_dir=tmp_path / "snapshots")
+    load_state(sim2, saved["state"])
+    assert rec2.files and not Path(rec2.files[0]).is_absolute()  # as the first run named them
+    assert sim2.run().status == "completed"
+    written = write_beach_outputs(rec2, spec, tmp_path)
+    snaps = [Path(f) for f in written if f.endswith((".vtk", ".npz"))]
+    assert len(snaps) == 14 + 3 and all(p.parent == tmp_path / "snapshots" and p.is_file() for p in snaps)
+    assert (tmp_path / "snapshots" / "pressure.png").is_file() and len(rec2.figure_snapshots) == 3
+    assert not (elsewhere / "snapshots").exists()
+
+
 def test_a_diverged_run_keeps_its_last_checkpoint(tmp_path):
     """Only a completed run removes its checkpoint: a diverged one keeps the last state before the divergence."""
     # CFL 1.9: the acoustic step is about 10x too long, the density leaves [0.8, 1.2] rho0 within ~0.05 s

@@ -145,14 +145,17 @@ def write_beach_outputs(rec: BeachRecord, spec: CaseSpec, out_dir: str | Path) -
     snapshots/pressure.png (if picture snapshots were kept). Returns the paths written, the
     VTK files of the run included."""
     out = Path(out_dir)
-    files = list(rec.files)
+    snap_dir = out / "snapshots"
+    # the snapshot files are out_dir/snapshots/<name> (run_case's out_dir / "snapshots"); the record keeps the
+    # paths as the run that wrote each file named them, which a run resumed from another working directory
+    # (or with OUT given another way) cannot open, so they are found by name here
+    files = [str(snap_dir / Path(f).name) for f in rec.files]
     if rec.runup_t:
         files.append(str(write_runup_csv(rec, out / "runup.csv")))
-    vtk_files = [Path(f) for f in rec.files if f.endswith(".vtk")]
-    if rec.vtk_series and vtk_files:  # as the run's record has it, not as a killed session left it
-        write_vtk_series(rec.vtk_series, vtk_files[0].parent / "particles.vtk.series")
+    if rec.vtk_series and any(f.endswith(".vtk") for f in files):  # as the run's record has it, not as a
+        write_vtk_series(rec.vtk_series, snap_dir / "particles.vtk.series")  # killed session left it
     if len(rec.figure_snapshots) < len(rec.figure_files):  # a resumed run: earlier instants from their files
-        rec.figure_snapshots = [load_snapshot(p) for p in rec.figure_files]
+        rec.figure_snapshots = [load_snapshot(snap_dir / Path(p).name) for p in rec.figure_files]
     if rec.figure_snapshots:
         lay = layout(spec)
         x_lo = lay.fluid_x0 - (lay.wavelength or 0.0) / 2 if lay.relaxation_length > 0 else lay.x_min
