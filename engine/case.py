@@ -111,12 +111,13 @@ class NumericsSpec(_Strict):
     # particles on a beach, where a lone particle of a run-up jet can skid up the frictionless slope
     # and over its top end (paper-beach, 0.02 m, 8.22 s), none elsewhere
     lost_particles_allowed: Annotated[int, Field(ge=0)] | None = None
-    # fluid density outside [0.8, 1.2] rho0 stops the run (density_out_of_band) once some particle has been
-    # out for longer than this many acoustic times h/c0 in a row, and at once beyond [0.7, 1.3] rho0. A swash
-    # front that hits the slope compresses a particle past 1.2 rho0 for about a millisecond, and the field
-    # relaxes (paper-beach at dx0 = 0.01 m, 36.20 s: 1.256 rho0 for 9 steps, 0.65 ms = 1.4 h/c0, then
-    # [0.90, 1.05] rho0 within 11 ms, docs/beach.md); a blow-up stays out. 0: the band stops the run at
-    # once, the rule until session 14. Each excursion is reported (`density_excursions`).
+    # fluid density outside [0.8, 1.2] rho0 stops the run (density_out_of_band) once the band has been left
+    # (by any particle) at every step for longer than this many acoustic times h/c0, and at once beyond
+    # [0.7, 1.3] rho0. A swash front that hits the slope compresses a particle past 1.2 rho0 for about a
+    # millisecond, and the field relaxes (paper-beach at dx0 = 0.01 m, 36.20 s: 1.256 rho0 for 9 steps,
+    # 0.65 ms = 1.4 h/c0, then [0.90, 1.05] rho0 within 11 ms, docs/beach.md); a blow-up stays out or passes
+    # the outer band. 0: the band stops the run at once, the rule until session 14. Each excursion is
+    # reported (`density_excursions`).
     density_excursion_acoustic: Annotated[float, Field(ge=0, le=1000, allow_inf_nan=False)] = 10.0
     # a tank closed at the far end (a beach) must carry the wave's Stokes transport back: true adds
     # the return current -g H^2 / (8 c d) (ramped as H^2) to the inflow's prescribed u and to R1's
