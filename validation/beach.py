@@ -238,11 +238,14 @@ def incident_keys(spec: CaseSpec, times, eta, wave_height_g1: float | None) -> d
     names = [g.name for g in spec.gauges]
     if "kr_a" not in names or "kr_b" not in names:
         return {"incident_height_m": None, "incident_height_m_reason": "no reflection gauge pair (kr_a, kr_b)"}
+    from validation.analysis import reflection_window  # validation.analysis imports this module
+
     ia, ib = names.index("kr_a"), names.index("kr_b")
     xa, xb = spec.gauges[ia].x, spec.gauges[ib].x
     T = spec.wave.period
     t_end = float(times[-1]) if times.size else 0.0
-    win = (reflected_arrival(spec, xa), t_end)
+    win = reflection_window(spec, xa, xb)  # the window of `reflection_coefficient`, to the record's end
+    win = (win[0], min(win[1], t_end))
     if win[1] - win[0] < 2 * T:
         return {"incident_height_m": None,
                 "incident_height_m_reason": "no two periods after the reflected wave is back at kr_a"}
