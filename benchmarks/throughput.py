@@ -91,11 +91,9 @@ def paper_stokes_spec(n_target: int):
 def with_kernel(spec, kernel: str):
     """The same case with numerics.kernel set (method.md: the Gaussian, 3h, is the default; Wendland C2,
     2h, the cheaper option): the pair evaluations per second compare kernels of different support."""
-    from engine.case import CaseSpec
+    from engine.case import resolve_case
 
-    data = spec.model_dump(mode="json")
-    data["numerics"] = {**data["numerics"], "kernel": kernel}
-    return CaseSpec.model_validate(data)
+    return resolve_case(spec, {"numerics.kernel": kernel})
 
 
 # ------------------------------------------------------------- measuring

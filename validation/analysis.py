@@ -7,6 +7,7 @@ key here, None (with a `<key>_reason`) when it does not apply or cannot be compu
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -134,19 +135,43 @@ def reflection_window(spec: CaseSpec, xa: float, xb: float) -> tuple[float, floa
     return win
 
 
-def reflection(spec: CaseSpec, times: np.ndarray, eta: np.ndarray) -> dict:
+@dataclass(frozen=True)
+class ReflectionPair:
+    """The reflection gauges kr_a, kr_b of a case, read over one record: their columns in eta, positions (m),
+    the wave's k (1/m, the theory's own: the stream function's is not linear) and the window (s)."""
+    ia: int
+    ib: int
+    xa: float
+    xb: float
+    k: float
+    window: tuple[float, float]
+
+
+def reflection_pair(spec: CaseSpec, times: np.ndarray) -> ReflectionPair | str:
+    """The case's reflection pair over a record ending at times[-1] (reflection_window cut at the record's
+    end), or why there is none: "no_pair" (no kr_a, kr_b) or "short" (the window holds under two periods).
+    The one rule for `reflection_coefficient` and a beach's incident wave (validation.beach.incident_keys)."""
     names = [g.name for g in spec.gauges]
     if "kr_a" not in names or "kr_b" not in names:
-        return {"reflection_coefficient": None, "reflection_coefficient_reason": "no reflection gauge pair (kr_a, kr_b)"}
+        return "no_pair"
     ia, ib = names.index("kr_a"), names.index("kr_b")
     xa, xb = spec.gauges[ia].x, spec.gauges[ib].x
-    k = wave_tuple(spec.wave, spec.water_depth)[3]  # the theory's own k (the stream function's is not linear)
     win = reflection_window(spec, xa, xb)
     win = (win[0], min(win[1], float(times[-1]) if times.size else 0.0))
     if win[1] - win[0] < 2 * spec.wave.period:
+        return "short"
+    return ReflectionPair(ia, ib, xa, xb, wave_tuple(spec.wave, spec.water_depth)[3], win)
+
+
+def reflection(spec: CaseSpec, times: np.ndarray, eta: np.ndarray) -> dict:
+    pair = reflection_pair(spec, times)
+    if pair == "no_pair":
+        return {"reflection_coefficient": None, "reflection_coefficient_reason": "no reflection gauge pair (kr_a, kr_b)"}
+    if pair == "short":
         return {"reflection_coefficient": None, "reflection_coefficient_reason": "analysis window too short"}
     try:
-        r = metrics.goda_suzuki(times, eta[:, ia], eta[:, ib], xb - xa, k, spec.wave.period, window=win)
+        r = metrics.goda_suzuki(times, eta[:, pair.ia], eta[:, pair.ib], pair.xb - pair.xa, pair.k, spec.wave.period,
+                                window=pair.window)
     except ValueError as e:
         return {"reflection_coefficient": None, "reflection_coefficient_reason": str(e)}
     return {"reflection_coefficient": float(r["kr"]), "incident_amplitude_m": float(r["a_incident"]),

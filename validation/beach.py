@@ -122,24 +122,27 @@ class BeachRecord:
 
 # ------------------------------------------------------------------- timing
 
+def _along_depth(spec: CaseSpec, x0: float, x1: float, of_depth, shallow) -> float:
+    """The integral over x from x0 to x1 of of_depth(d), d the tank's still-water depth at x (200 points,
+    trapezoids); where the water is 2 dx0 deep or less (the shoreline), of shallow(2 dx0) instead."""
+    lay = layout(spec)
+    d_min = 2 * spec.resolution.dx
+    xs = np.linspace(x0, x1, 200)
+    vals = [of_depth(d) if d > d_min else shallow(d_min) for d in (lay.depth_at(float(x)) for x in xs)]
+    return float(np.trapezoid(vals, xs) if hasattr(np, "trapezoid") else np.trapz(vals, xs))
+
+
 def travel_time(spec: CaseSpec, x_to: float, x_from: float | None = None) -> float:
     """Linear group-velocity travel time (s) from x_from (default R1's fluid-side edge) to x_to.
 
-    Integrates dx / c_g(depth(x)) over the varying depth; where the water is
-    shallower than 2 dx0 (the shoreline) the shallow-water speed sqrt(g * 2 dx0) is used.
+    Integrates dx / c_g(depth(x)) over the varying depth; where the water is shallower than 2 dx0 (the
+    shoreline) the shallow-water speed sqrt(g * 2 dx0) is used.
     """
-    lay = layout(spec)
-    x0 = lay.fluid_x0 if x_from is None else x_from
+    x0 = layout(spec).fluid_x0 if x_from is None else x_from
     if x_to <= x0:
         return 0.0
     T = spec.wave.period
-    d_min = 2 * spec.resolution.dx
-    xs = np.linspace(x0, x_to, 200)
-    inv = []
-    for x in xs:
-        d = lay.depth_at(float(x))
-        inv.append(1.0 / (group_velocity(T, d) if d > d_min else math.sqrt(G * d_min)))
-    return float(np.trapezoid(inv, xs) if hasattr(np, "trapezoid") else np.trapz(inv, xs))
+    return _along_depth(spec, x0, x_to, lambda d: 1.0 / group_velocity(T, d), lambda d: 1.0 / math.sqrt(G * d))
 
 
 def shoreline_x(spec: CaseSpec) -> float:
@@ -217,13 +220,8 @@ def travel_phase(spec: CaseSpec, x0: float, x1: float) -> float:
     shallow-water k of that depth is used, as travel_time does."""
     if x1 == x0:
         return 0.0
-    lay = layout(spec)
     T = spec.wave.period
-    d_min = 2 * spec.resolution.dx
-    xs = np.linspace(x0, x1, 200)
-    ks = [wavenumber(T, d) if d > d_min else 2 * math.pi / T / math.sqrt(G * d_min)
-          for d in (lay.depth_at(float(x)) for x in xs)]
-    return float(np.trapezoid(ks, xs) if hasattr(np, "trapezoid") else np.trapz(ks, xs))
+    return _along_depth(spec, x0, x1, lambda d: wavenumber(T, d), lambda d: 2 * math.pi / T / math.sqrt(G * d))
 
 
 def incident_keys(spec: CaseSpec, times, eta, wave_height_g1: float | None) -> dict:
@@ -235,27 +233,22 @@ def incident_keys(spec: CaseSpec, times, eta, wave_height_g1: float | None) -> d
     |Z_I + Z_R| / |Z_I| carried to G1 by the WKB phase (metrics.standing_wave_factor: how much the
     partial standing wave raises or lowers G1's first harmonic); wave_height_G1_incident_m, G1's measured
     height over that factor, an estimate of the incident wave's height there."""
-    names = [g.name for g in spec.gauges]
-    if "kr_a" not in names or "kr_b" not in names:
-        return {"incident_height_m": None, "incident_height_m_reason": "no reflection gauge pair (kr_a, kr_b)"}
-    from validation.analysis import reflection_window  # validation.analysis imports this module
+    from validation.analysis import reflection_pair  # validation.analysis imports this module
 
-    ia, ib = names.index("kr_a"), names.index("kr_b")
-    xa, xb = spec.gauges[ia].x, spec.gauges[ib].x
-    T = spec.wave.period
-    t_end = float(times[-1]) if times.size else 0.0
-    win = reflection_window(spec, xa, xb)  # the window of `reflection_coefficient`, to the record's end
-    win = (win[0], min(win[1], t_end))
-    if win[1] - win[0] < 2 * T:
+    pair = reflection_pair(spec, times)  # the pair and window of `reflection_coefficient`
+    if pair == "no_pair":
+        return {"incident_height_m": None, "incident_height_m_reason": "no reflection gauge pair (kr_a, kr_b)"}
+    if pair == "short":
         return {"incident_height_m": None,
                 "incident_height_m_reason": "no two periods after the reflected wave is back at kr_a"}
-    k = wavenumber(T, spec.water_depth)
-    z_i, z_r = metrics.wave_components(times, [eta[:, ia], eta[:, ib]], [xa, xb], k, T, window=win)
+    T, win = spec.wave.period, pair.window
+    z_i, z_r = metrics.wave_components(times, [eta[:, pair.ia], eta[:, pair.ib]], [pair.xa, pair.xb], pair.k, T,
+                                       window=win)
     out = {"incident_height_m": 2 * abs(z_i), "incident_height_ratio": 2 * abs(z_i) / spec.wave.height,
            "reflected_height_m": 2 * abs(z_r), "incident_window_s": list(win)}
     gi = _gauge_index(spec, "G1", 0)
     if gi is not None and abs(z_i) > 0:
-        fac = metrics.standing_wave_factor(z_i, z_r, travel_phase(spec, xa, spec.gauges[gi].x))
+        fac = metrics.standing_wave_factor(z_i, z_r, travel_phase(spec, pair.xa, spec.gauges[gi].x))
         out["reflection_factor_G1"] = fac
         if wave_height_g1 is not None:
             out["wave_height_G1_incident_m"] = wave_height_g1 / fac
