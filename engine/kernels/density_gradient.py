@@ -12,6 +12,13 @@ Each row runs three loops: squared distances into pair_f[i], the kernel over tha
 in place (engine.kernels.smoothing.kernel_f_row: a loop without gathers, which the
 compiler vectorises, exp included), then the accumulation. Measured on paper-stokes
 (29.6k particles, 1 thread) this cuts the pass by 40 % against calling exp pair by pair.
+
+A listed pair beyond the support (in the Verlet skin) has F = 0 and adds exact zeros: the loops
+do not branch on it. In a developed wave 5-10 % of the listed pairs lie in the skin, at random
+places in each row, and the branch that skipped them cost more in mispredictions than the work it
+saved (paper-stokes at dx0 = 0.01 m, t = 3 s, 33,040 particles, 1 thread: the gradient pass 6.6 ->
+6.0 ms, the force pass 4.7 -> 4.4 ms, bit for bit the same). On the initial lattice, whose skin rings
+are regular, the branch was cheaper (5.1 against 5.4 ms): the runs' state is the developed one.
 """
 
 from numba import njit, prange
@@ -57,8 +64,6 @@ def _gradient_pairs(n, bounds, x, z, rho, vol, nbr, nnb, h, kernel, buf, pair_f)
                 j = nbr[i, k]
                 dx = xi - x[j]
                 dz = zi - z[j]
-                if f == 0.0:
-                    continue
                 qxx = dx * dx
                 qxz = dx * dz
                 qzz = dz * dz

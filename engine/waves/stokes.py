@@ -303,20 +303,33 @@ def velocity(x, z, t, height, period, depth, k, order, t_ramp):
 
 @njit(cache=True)
 def u_velocity(x, z, t, height, period, depth, k, order, t_ramp):
-    """The horizontal velocity u of :func:`velocity` alone (m/s), with two exponentials and one
+    """The horizontal velocity u of :func:`velocity` alone (m/s), with one exponential and one
     cosine instead of the pair's ten transcendentals: the relaxation zones and open particles
     need only u, at every particle of the zones in every step."""
     r = ramp(t, t_ramp)
     if r == 0.0:
         return 0.0
+    den1, q = u_depth_factors(k, depth)
+    return u_velocity_at(x, z, t, height, period, k, order, r, den1, q)
+
+
+@njit(cache=True, inline="always")
+def u_depth_factors(k, depth):
+    """(1 - exp(-2kd), exp(-2kd)): the factors of u_velocity_at that depend on the depth alone."""
+    return -math.expm1(-2.0 * k * depth), math.exp(-2.0 * k * depth)
+
+
+@njit(cache=True, inline="always")
+def u_velocity_at(x, z, t, height, period, k, order, r, den1, q):
+    """u_velocity with its ramp r = ramp(t, t_ramp) and depth factors (den1, q) = u_depth_factors(k, d)
+    given, for loops over many particles at one time: cosh k(z+d) / sinh kd = (a + q/a) / den1 with
+    a = exp(kz)."""
     omega = 2.0 * math.pi / period
     c = math.cos(k * x - omega * t)
-    den1 = -math.expm1(-2.0 * k * depth)
     a = math.exp(k * z)
-    b = math.exp(-k * (z + 2.0 * depth))
+    b = q / a  # exp(-k (z + 2d))
     u = 0.5 * height * omega * (a + b) / den1 * c
     if order >= 2:
-        q = math.exp(-2.0 * k * depth)
         ch2 = 8.0 * (a * a + b * b) * q / (den1 * den1 * den1 * den1)
         u += 0.1875 * height * height * k * omega * ch2 * (2.0 * c * c - 1.0)
     return u * r
