@@ -205,3 +205,36 @@ def test_the_beach_defaults_resolve_per_scene(case, over, slip, current):
     assert sim.no_slip is slip
     assert (sim.boundary.u_return < 0.0) is current and (sim.boundary.u_return == 0.0) is (not current)
     assert sim.spec.numerics.wall_slip == over.get("numerics.wall_slip")  # the case keeps what was given
+
+
+@pytest.mark.parametrize("theory,t", [("stokes2", 1.7), ("stokes2", 3.0), ("airy", 3.0), ("stream_function", 1.7)])
+def test_relaxation_blends_towards_the_theory_velocity(theory, t):
+    """R1's blend, u = a^(N dt/T) u + (1 - a^(N dt/T)) u_wave with a(chi) the paper's weight, against the
+    formula evaluated particle by particle with the theory's (u, w) pair (its own code path), during the
+    ramp and after it: the zone's hoisted ramp and depth factors change nothing beyond rounding."""
+    from engine.boundary.relaxation import relax_zone
+    from engine.boundary.tank import BETA
+    from engine.waves.theory import wave_velocity
+
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "wave.theory": theory})
+    sim = Simulation(spec)
+    P, b = sim.P, sim.boundary
+    s = slice(P.ng, P.n)
+    u0 = np.linspace(-0.3, 0.3, P.n - P.ng)
+    P.u[s] = u0
+    L, dt = b.lay.relaxation_length, 1e-3
+    power = b._blend_power(b.relax_n, dt)
+    relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, L, L, 1.0, 1, *b.wave, BETA, 0.0, power)
+    x, z, kind = P.x[s], P.z[s], P.kind[s]
+    chi = (L - x) / L
+    inside = (kind == 0) & (chi > 0.0) & (chi <= 1.0)
+    assert inside.sum() > 100
+    expect = u0.copy()
+    for q in np.flatnonzero(inside):
+        a = (1.0 - (math.exp(chi[q] ** 3.5) - 1.0) / (math.e - 1.0)) ** power if chi[q] < 1.0 else 0.0
+        uw, _ = wave_velocity(x[q], z[q], t, *b.wave)
+        expect[q] = a * u0[q] + (1.0 - a) * uw
+    assert np.allclose(P.u[s], expect, rtol=1e-12, atol=1e-14)
+    assert np.array_equal(P.u[s][~inside], u0[~inside])
+    # the blend moved the zone's particles (a test of something)
+    assert np.abs(P.u[s][inside] - u0[inside]).max() > 1e-3
