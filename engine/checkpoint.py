@@ -304,9 +304,7 @@ def load_state(sim, state: dict, restart: bool = False, source: str | None = Non
     sim.nlist = NeighborList(P.capacity, nbr.shape[1])
     sim.nlist.nbr[:n] = nbr
     sim.nlist.nnb[:n] = np.asarray(state["nlist.nnb"])
-    for cache in ("pair_fv", "pair_f"):  # the pair cache of the kernel passes (recomputed every evaluation)
-        if hasattr(sim, cache):
-            setattr(sim, cache, np.zeros(sim.nlist.nbr.shape))
+    sim.layout_pairs()  # the pair cache of the kernel passes (its values are recomputed every evaluation)
     if "chunks.bounds" in state and hasattr(sim, "bounds"):
         sim.bounds = np.array(state["chunks.bounds"], dtype=np.int64)
         nch = sim.bounds.size - 1

@@ -167,7 +167,9 @@ class Simulation:
         width = int(math.pi * (self.r_list / sc.dx) ** 2 * 1.3) + 16
         # a half list holds each pair once: about half the neighbours; rows grow on overflow
         self.nlist = NeighborList(self.P.capacity, int(math.pi * (self.r_list / sc.dx) ** 2 * 0.6) + 8)
-        self.pair_f = np.zeros(self.nlist.nbr.shape)
+        # the pair passes' kernel factors, flat: row i's at pair_f[pair_off[i]:pair_off[i] + nnb[i]]
+        self.pair_off = np.zeros(1, dtype=np.int64)
+        self.pair_f = np.zeros(1)
         self.mlist = NeighborList(max(sc.ng, 1), width)
         self.bounds = np.array([0, self.P.n], dtype=np.int64)
         self.grad_buf = np.zeros((1, N_GRAD_COMPONENTS, 1))
@@ -257,7 +259,7 @@ class Simulation:
         """Bytes held by particle arrays, neighbour tables and pair buffers (the per-particle cost)."""
         P = self.P
         total = sum(getattr(P, name).nbytes for name in PARTICLE_FIELDS) + P.sorted_idx.nbytes
-        total += self.nlist.nbr.nbytes + self.nlist.nnb.nbytes + self.pair_f.nbytes
+        total += self.nlist.nbr.nbytes + self.nlist.nnb.nbytes + self.pair_f.nbytes + self.pair_off.nbytes
         total += self.grad_buf.nbytes + self.rate_buf.nbytes + self.mlist.nbr.nbytes
         return int(total)
 
@@ -321,8 +323,7 @@ class Simulation:
             self.nlist = NeighborList(P.capacity, self.nlist.nbr.shape[1])
         self.nlist.build(P.x, P.z, 0, P.n, P.x, P.z, P.kind, DEAD, self.grid, P.sorted_idx,
                          self.r_list, True, half=True, wall_kind=WALL)
-        if self.pair_f.shape != self.nlist.nbr.shape:
-            self.pair_f = np.zeros(self.nlist.nbr.shape)
+        self.layout_pairs()
         nch = numba.get_num_threads()
         self.bounds = balanced_chunks(self.nlist.nnb, P.n, nch)
         if self.grad_buf.shape[0] != nch or self.grad_buf.shape[2] < P.capacity:
@@ -338,6 +339,21 @@ class Simulation:
         self.rebuilds += 1
         self.timings["neighbors"] += time.perf_counter() - t0
 
+    def layout_pairs(self) -> None:
+        """Offsets of the rows of the flat pair cache (pair_off, from the list's row lengths) and room for it.
+
+        Rows past P.n (particles created after the build) have no pairs; the cache grows by a quarter
+        again when the list outgrows it, so that a rebuild seldom allocates."""
+        P, nnb = self.P, self.nlist.nnb
+        if self.pair_off.size < P.capacity + 1:
+            self.pair_off = np.zeros(P.capacity + 1, dtype=np.int64)
+        off = self.pair_off
+        off[0] = 0
+        np.cumsum(nnb[: P.n], out=off[1: P.n + 1])
+        off[P.n + 1:] = off[P.n]
+        if self.pair_f.size < off[P.n]:
+            self.pair_f = np.zeros(int(1.25 * off[P.n]) + 64)
+
     def evaluate(self) -> None:
         """Rates (ax, az, drho) at the current positions and fields."""
         P, sc = self.P, self.scene
@@ -349,10 +365,11 @@ class Simulation:
         t1 = time.perf_counter()
         volumes(P.n, P.m, P.rho, P.vol)
         density_gradient(P.ng, P.n, self.bounds, P.x, P.z, P.rho, P.vol, self.nlist.nbr, self.nlist.nnb,
-                         self.h, self.kernel, self.grad_buf, self.pair_f, P.gradx, P.gradz)
+                         self.pair_off, self.h, self.kernel, self.grad_buf, self.pair_f, P.gradx, P.gradz)
         t2 = time.perf_counter()
         fluid_rates(P.ng, P.n, self.bounds, P.x, P.z, P.u, P.w, P.rho, P.p, P.vol, P.kind, P.gradx, P.gradz,
-                    self.nlist.nbr, self.nlist.nnb, self.pair_f, self.rate_buf, self.h, self.c0, self.rho0,
+                    self.nlist.nbr, self.nlist.nnb, self.pair_off, self.pair_f, self.rate_buf, self.h, self.c0,
+                    self.rho0,
                     self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho, self.visc_ug, self.visc_wg,
                     self.spec.numerics.ghost_tension)
         t3 = time.perf_counter()

@@ -20,7 +20,7 @@ N_RATE_COMPONENTS = 3  # rho (du/dt - g) in x, z; drho/dt
 
 
 @njit(parallel=True, cache=True)
-def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf, uvg, wvg,
+def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_off, pair_f, h, buf, uvg, wvg,
                 wall_push_only, visc_c, diff_c):
     """buf[c] rows: rho_i (du/dt - g) in x and z, and drho/dt: the pair sums of both ends.
 
@@ -45,8 +45,9 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
             gxi = gradx[i]
             gzi = gradz[i]
             mxi = mzi = dri = 0.0
+            o = pair_off[i]
             for k in range(nnb[i]):
-                f = pair_f[i, k]
+                f = pair_f[o + k]
                 j = nbr[i, k]
                 dx = xi - x[j]
                 dz = zi - z[j]
@@ -106,13 +107,13 @@ def _rate_finish(first, n, kind, rho, buf, gravity, ax, az, drho):
         drho[i] = dr
 
 
-def fluid_rates(first, n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, buf,
+def fluid_rates(first, n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_off, pair_f, buf,
                 h, c0, rho0, alpha, delta, gravity, ax, az, drho, uvg, wvg, ghost_tension=True):
     """Rates of fluid particles [first, n) from the half list and pair_f of density_gradient.
 
     uvg, wvg: the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts), indexed
     as u, w over the ghosts. ghost_tension False: a fluid-ghost pair's pressure sum P_i + P_g is taken
     as max(P_i + P_g, 0), so a wall pushes and never pulls (numerics.ghost_tension)."""
-    _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_f, h, buf, uvg, wvg,
+    _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_off, pair_f, h, buf, uvg, wvg,
                 not ghost_tension, alpha * h * c0 * rho0, delta * h * c0)
     _rate_finish(first, n, kind, rho, buf, gravity, ax, az, drho)
