@@ -116,6 +116,6 @@ def _gradient_finish(first, n, buf, gradx, gradz):
 
 def density_gradient(first, n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, kernel, buf, pair_f, gradx, gradz):
     """<grad rho>^L of particles [first, n) from a half list over [0, n); fills pair_f, row i's pairs at
-    pair_f[pair_off[i]:pair_off[i] + nnb[i]] (engine.simulation.pair_offsets)."""
+    pair_f[pair_off[i]:pair_off[i] + nnb[i]] (Simulation.layout_pairs)."""
     _gradient_pairs(n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, kernel, buf, pair_f)
     _gradient_finish(first, n, buf, gradx, gradz)
