@@ -303,9 +303,10 @@ def velocity(x, z, t, height, period, depth, k, order, t_ramp):
 
 @njit(cache=True)
 def u_velocity(x, z, t, height, period, depth, k, order, t_ramp):
-    """The horizontal velocity u of :func:`velocity` alone (m/s), with one exponential and one
-    cosine instead of the pair's ten transcendentals: the relaxation zones and open particles
-    need only u, at every particle of the zones in every step."""
+    """The horizontal velocity u of :func:`velocity` alone (m/s): one exponential and one cosine of the
+    point's position, and two of the depth alone (u_depth_factors), instead of the pair's ten
+    transcendentals. The relaxation zones and open particles need only u, at every particle of the
+    zones in every step; loops over many points take u_velocity_at with the depth factors and ramp given."""
     r = ramp(t, t_ramp)
     if r == 0.0:
         return 0.0
