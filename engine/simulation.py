@@ -369,9 +369,8 @@ class Simulation:
         t2 = time.perf_counter()
         fluid_rates(P.ng, P.n, self.bounds, P.x, P.z, P.u, P.w, P.rho, P.p, P.vol, P.kind, P.gradx, P.gradz,
                     self.nlist.nbr, self.nlist.nnb, self.pair_off, self.pair_f, self.rate_buf, self.h, self.c0,
-                    self.rho0,
-                    self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho, self.visc_ug, self.visc_wg,
-                    self.spec.numerics.ghost_tension)
+                    self.rho0, self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho, self.visc_ug,
+                    self.visc_wg, self.spec.numerics.ghost_tension)
         t3 = time.perf_counter()
         self.timings["walls"] += t1 - t0
         self.timings["density_gradient"] += t2 - t1

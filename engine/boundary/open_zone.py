@@ -15,7 +15,7 @@ from numba import njit, prange
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.kernels.mls import quadratic_mls2
 from engine.waves.theory import wave_pressure as p_theory
-from engine.waves.theory import wave_u
+from engine.waves.theory import wave_u_at, wave_u_factors
 
 
 @njit(cache=True)
@@ -133,9 +133,10 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
             (docs/method.md, "Open-particle pressure at the inflow").
     """
     inv_c2 = 1.0 / (c0 * c0)
+    r, den1, qd = wave_u_factors(t, depth, k, order, t_ramp)
     for q in prange(idx.shape[0]):
         i = idx[q]
-        ut = wave_u(x[i], z[i], t, height, period, depth, k, order, t_ramp, coeffs)
+        ut = wave_u_at(x[i], z[i], t, height, period, depth, k, order, coeffs, r, den1, qd)
         u[i] = ut + (u_in if x[i] < x_mid else u_out)
         # the theory's pressure needs no node (it is 0 above the theoretical surface)
         theory_p = pressure_mode == 3 or (pressure_mode == 4 and x[i] < x_mid)

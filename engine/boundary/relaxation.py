@@ -10,8 +10,7 @@ import numpy as np
 from numba import njit, prange
 
 from engine.kernels.forces import FLUID
-from engine.waves.stokes import ramp, u_depth_factors, u_velocity_at
-from engine.waves.theory import STREAM, wave_u
+from engine.waves.theory import wave_u_at, wave_u_factors
 
 _E1 = math.e - 1.0
 
@@ -45,10 +44,7 @@ def zone_members(first, n, kind, x, x_edge, length, direction, out):
 @njit(parallel=True, cache=True)
 def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
                    height, period, depth, k, order, t_ramp, coeffs, beta, wall_taper, power, u_offset=0.0):
-    # Airy and Stokes: the ramp and the depth factors once for the zone (half the cost of wave_u's
-    # per-particle form, measured)
-    r = ramp(t, t_ramp)
-    den1, qd = u_depth_factors(k, depth)
+    r, den1, qd = wave_u_factors(t, depth, k, order, t_ramp)  # once for the zone
     for q in prange(idx.shape[0]):
         i = idx[q]
         chi = direction * (x_edge - x[i]) / length
@@ -57,10 +53,7 @@ def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
             a = a**power
         ut = 0.0
         if wave_target:
-            if order == STREAM:
-                ut = wave_u(x[i], z[i], t, height, period, depth, k, order, t_ramp, coeffs)
-            else:
-                ut = u_velocity_at(x[i], z[i], t, height, period, k, order, r, den1, qd)
+            ut = wave_u_at(x[i], z[i], t, height, period, depth, k, order, coeffs, r, den1, qd)
             if wall_taper > 0.0:
                 ut *= min((1.0 - chi) * length / wall_taper, 1.0)
             ut += u_offset

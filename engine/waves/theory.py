@@ -12,7 +12,8 @@ import numpy as np
 from numba import njit
 
 from . import stream
-from .stokes import G, STREAM_ORDER, eta, pressure, ramp, theory_order, u_velocity, velocity, wavenumber
+from .stokes import (G, STREAM_ORDER, eta, pressure, ramp, theory_order, u_depth_factors, u_velocity_at, velocity,
+                     wavenumber)
 
 STREAM = STREAM_ORDER
 """The order code of the stream-function theory (engine.waves.stream)."""
@@ -91,11 +92,29 @@ def wave_velocity(x, z, t, height, period, depth, k, order, t_ramp, coeffs):
 @njit(cache=True)
 def wave_u(x, z, t, height, period, depth, k, order, t_ramp, coeffs):
     """The horizontal velocity alone (m/s): what the relaxation zones and open particles need."""
-    if order != STREAM:
-        return u_velocity(x, z, t, height, period, depth, k, order, t_ramp)
+    r, den1, q = wave_u_factors(t, depth, k, order, t_ramp)
+    return wave_u_at(x, z, t, height, period, depth, k, order, coeffs, r, den1, q)
+
+
+@njit(cache=True, inline="always")
+def wave_u_factors(t, depth, k, order, t_ramp):
+    """(r, den1, q): what wave_u needs besides the point, for loops over many points at one time t: the
+    ramp at t and, for Airy and Stokes, the depth factors (engine.waves.stokes.u_depth_factors). Taking
+    them out of a zone's loop halved its cost (docs/performance.md, session 15)."""
     r = ramp(t, t_ramp)
+    if order == STREAM:
+        return r, 1.0, 0.0
+    den1, q = u_depth_factors(k, depth)
+    return r, den1, q
+
+
+@njit(cache=True, inline="always")
+def wave_u_at(x, z, t, height, period, depth, k, order, coeffs, r, den1, q):
+    """wave_u at (x, z) with (r, den1, q) = wave_u_factors(t, depth, k, order, t_ramp)."""
     if r == 0.0:
         return 0.0
+    if order != STREAM:
+        return u_velocity_at(x, z, t, height, period, k, order, r, den1, q)
     u, _ = _stream_uw(k * x - 2.0 * math.pi / period * t, z, depth, k, coeffs)
     return u * r
 
