@@ -13,30 +13,32 @@ from engine.kernels.forces import FLUID, OPEN
 
 
 @njit(parallel=True, cache=True)
-def save_state(first, n, x, z, u, w, rho, x0, z0, u0, w0, rho_0):
-    for i in prange(first, n):
-        x0[i] = x[i]
-        z0[i] = z[i]
-        u0[i] = u[i]
-        w0[i] = w[i]
-        rho_0[i] = rho[i]
-
-
-@njit(parallel=True, cache=True)
 def predictor(first, n, kind, x, z, u, w, rho, p, ax, az, drho, x0, z0, u0, w0, rho_0, dt, rho0, c0):
+    """Saves phi_n into x0, z0, u0, w0, rho_0 (every particle of [first, n)) and takes the half step, in
+    one pass over the arrays (a separate copy pass before it cost 0.1-0.2 ms a step at 33k particles)."""
     half = 0.5 * dt
     c2 = c0 * c0
     for i in prange(first, n):
+        xn = x[i]
+        zn = z[i]
+        un = u[i]
+        wn = w[i]
+        rn = rho[i]
+        x0[i] = xn
+        z0[i] = zn
+        u0[i] = un
+        w0[i] = wn
+        rho_0[i] = rn
         if kind[i] == FLUID:
-            x[i] = x0[i] + half * u0[i]
-            z[i] = z0[i] + half * w0[i]
-            u[i] = u0[i] + half * ax[i]
-            w[i] = w0[i] + half * az[i]
-            rho[i] = rho_0[i] + half * drho[i]
+            x[i] = xn + half * un
+            z[i] = zn + half * wn
+            u[i] = un + half * ax[i]
+            w[i] = wn + half * az[i]
+            rho[i] = rn + half * drho[i]
             p[i] = c2 * (rho[i] - rho0)
         elif kind[i] == OPEN:
-            x[i] = x0[i] + half * u0[i]
-            z[i] = z0[i] + half * w0[i]
+            x[i] = xn + half * un
+            z[i] = zn + half * wn
 
 
 @njit(parallel=True, cache=True)

@@ -56,12 +56,17 @@ def bin_particles(x, z, n, x_lo, z_lo, inv_cell, ncx, ncz, cell_id, cell_start, 
 
 @njit(parallel=True, cache=True)
 def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_start, sorted_idx,
-               x_lo, z_lo, inv_cell, ncx, ncz, rc2, exclude_self, half, wall_kind, nbr, nnb):
+               x_lo, z_lo, inv_cell, ncx, ncz, rc2, exclude_self, half, wall_kind, ordered, nbr, nnb):
     """For each query point q in [q_first, q_last): the particles j within rc with
     kind[j] != skip_kind and (keep_kind < 0 or kind[j] == keep_kind).
 
     half: the queries are the particles themselves and each pair is listed once, in the row
     of its lower index (j > q), wall-wall pairs left out (symmetric pair evaluation).
+    ordered (with half): the particles that are not of wall_kind are stored in cell order after
+    all those of wall_kind (Simulation's layout right after its reordering), so every particle of a
+    cell whose id is below q's has a lower index than a query q not of wall_kind: those cells are
+    not scanned. The list is the same, row for row and in the same order; the build scans
+    about half the cells (7.3 -> 4 ms at 33k particles, 2 threads, measured).
 
     Writes only row q. nnb[q] may exceed nbr.shape[1]: the caller then grows nbr and rebuilds.
     """
@@ -72,9 +77,12 @@ def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_s
         cx = int((xq - x_lo) * inv_cell)
         cz = int((zq - z_lo) * inv_cell)
         cnt = 0
+        c_low = cx * ncz + cz if (half and ordered and kind[q] != wall_kind) else -1
         for ix in range(max(cx - 1, 0), min(cx + 2, ncx)):
             for iz in range(max(cz - 1, 0), min(cz + 2, ncz)):
                 c = ix * ncz + iz
+                if c < c_low:
+                    continue
                 for k in range(cell_start[c], cell_start[c + 1]):
                     j = sorted_idx[k]
                     if kind[j] == skip_kind or (keep_kind >= 0 and kind[j] != keep_kind):
@@ -100,14 +108,14 @@ class NeighborList:
         self.nnb = np.zeros(capacity, dtype=np.int32)
 
     def build(self, qx, qz, q_first, q_last, x, z, kind, skip_kind, grid: CellGrid, sorted_idx, rc, exclude_self,
-              keep_kind: int = -1, half: bool = False, wall_kind: int = 1):
+              keep_kind: int = -1, half: bool = False, wall_kind: int = 1, ordered: bool = False):
         if self.nbr.shape[0] < qx.shape[0]:
             self.nbr = np.zeros((qx.shape[0], self.nbr.shape[1]), dtype=np.int32)
             self.nnb = np.zeros(qx.shape[0], dtype=np.int32)
         while True:
             build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, grid.cell_start, sorted_idx,
                        grid.x_lo, grid.z_lo, 1.0 / grid.cell, grid.ncx, grid.ncz, rc * rc, exclude_self,
-                       half, wall_kind, self.nbr, self.nnb)
+                       half, wall_kind, ordered, self.nbr, self.nnb)
             most = int(self.nnb[q_first:q_last].max()) if q_last > q_first else 0
             if most <= self.nbr.shape[1]:
                 return most

@@ -19,7 +19,7 @@ from engine.case import CaseSpec
 from engine.diagnostics.gauges import probe_values, surface_levels
 from engine.diagnostics.guard import (DENSITY_BAND, DENSITY_HARD_BAND, MAX_EXCURSIONS_KEPT, REASONS, PhysicsGuard,
                                       field_extremes)
-from engine.integrators import corrector, predictor, save_state
+from engine.integrators import corrector, predictor
 from engine.kernels.density_gradient import density_gradient, volumes
 from engine.kernels.forces import DEAD, FLUID, WALL, fluid_rates
 from engine.kernels.ghosts import update_ghosts
@@ -322,7 +322,7 @@ class Simulation:
         if P.capacity > self.nlist.nbr.shape[0]:
             self.nlist = NeighborList(P.capacity, self.nlist.nbr.shape[1])
         self.nlist.build(P.x, P.z, 0, P.n, P.x, P.z, P.kind, DEAD, self.grid, P.sorted_idx,
-                         self.r_list, True, half=True, wall_kind=WALL)
+                         self.r_list, True, half=True, wall_kind=WALL, ordered=True)
         self.layout_pairs()
         nch = numba.get_num_threads()
         self.bounds = balanced_chunks(self.nlist.nnb, P.n, nch)
@@ -467,7 +467,6 @@ class Simulation:
         self._guard()
         dt = min(self.stable_dt(), dt_limit)
         t0 = time.perf_counter()
-        save_state(P.ng, P.n, P.x, P.z, P.u, P.w, P.rho, P.x0, P.z0, P.u0, P.w0, P.rho_0)
         predictor(P.ng, P.n, P.kind, P.x, P.z, P.u, P.w, P.rho, P.p, P.ax, P.az, P.drho,
                   P.x0, P.z0, P.u0, P.w0, P.rho_0, dt, self.rho0, self.c0)
         self.timings["integration"] += time.perf_counter() - t0

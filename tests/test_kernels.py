@@ -481,6 +481,45 @@ def test_half_neighbour_lists_hold_each_pair_once():
         np.testing.assert_array_equal(np.sort(nl.nbr[q, : nl.nnb[q]]), want)
 
 
+def test_ordered_half_list_skips_lower_cells_and_lists_the_same_rows():
+    """The build that skips the cells below a mobile query's (walls first, the others in cell order, as
+    Simulation stores them after its reordering) lists the same pairs in the same order as the full scan;
+    on particles not stored in cell order it would miss pairs, which the test checks it can tell."""
+    rng = np.random.default_rng(23)
+    n = 400
+    x = rng.uniform(0.0, 0.4, n)
+    z = rng.uniform(-0.3, 0.0, n)
+    kind = np.where(np.arange(n) < 80, WALL, FLUID).astype(np.int8)
+    rc = 0.05
+    grid = CellGrid(-0.1, 0.5, -0.4, 0.1, rc)
+
+    def binned(x, z):
+        cell_id = np.zeros(n, dtype=np.int64)
+        sorted_idx = np.zeros(n, dtype=np.int64)
+        bin_particles(x, z, n, grid.x_lo, grid.z_lo, 1.0 / grid.cell, grid.ncx, grid.ncz, cell_id,
+                      grid.cell_start, grid.cursor, sorted_idx)
+        return cell_id, sorted_idx
+
+    cell_id, _ = binned(x, z)
+    order = np.concatenate([np.arange(80), 80 + np.argsort(cell_id[80:], kind="stable")])
+    x, z = x[order], z[order]
+    _, sorted_idx = binned(x, z)
+    full, fast = NeighborList(n, width=40), NeighborList(n, width=40)
+    full.build(x, z, 0, n, x, z, kind, -99, grid, sorted_idx, rc, True, half=True, wall_kind=WALL)
+    fast.build(x, z, 0, n, x, z, kind, -99, grid, sorted_idx, rc, True, half=True, wall_kind=WALL, ordered=True)
+    np.testing.assert_array_equal(fast.nnb, full.nnb)
+    for q in range(n):
+        np.testing.assert_array_equal(fast.nbr[q, : fast.nnb[q]], full.nbr[q, : full.nnb[q]])
+    assert full.nnb.sum() > 5 * n
+    # the same particles out of cell order: the skip loses pairs, so the flag is what makes it right
+    shuffled = np.concatenate([np.arange(80), 80 + rng.permutation(n - 80)])
+    xs, zs = x[shuffled], z[shuffled]
+    _, sidx = binned(xs, zs)
+    full.build(xs, zs, 0, n, xs, zs, kind, -99, grid, sidx, rc, True, half=True, wall_kind=WALL)
+    fast.build(xs, zs, 0, n, xs, zs, kind, -99, grid, sidx, rc, True, half=True, wall_kind=WALL, ordered=True)
+    assert fast.nnb.sum() < full.nnb.sum()
+
+
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_ghost_fit_stays_within_the_range_of_its_particles(kernel):
     """A mirror point above a thin film (two rows of particles under it, a steep pressure gradient

@@ -26,7 +26,12 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
 
     A pair's pressure and viscous terms share the factor grad W V, so they are summed as one momentum
     factor, and continuity and diffusion as one density rate: three scattered sums per pair, not six
-    (12 % off the pass, measured; equal to rounding)."""
+    (12 % off the pass, measured; equal to rounding).
+
+    The wall ghosts are stored first ([0, ng), Simulation's layout) and the list is half (j > i) with
+    ghost-ghost pairs left out, so a ghost meets fluid in its own row only and a fluid row holds no
+    ghost: the row's kind picks one of two loops, and the fluid loop reads no kind[j] (5-7 % off the
+    pass, bit for bit the same)."""
     eps = 0.01 * h * h
     for c in prange(bounds.size - 1):
         b = buf[c]
@@ -41,47 +46,62 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
             rhoi = rho[i]
             pi = p[i]
             vi = vol[i]
-            wall_i = kind[i] == WALL
             gxi = gradx[i]
             gzi = gradz[i]
             mxi = mzi = dri = 0.0
             o = pair_off[i]
-            for k in range(nnb[i]):
-                f = pair_f[o + k]
-                j = nbr[i, k]
-                dx = xi - x[j]
-                dz = zi - z[j]
-                r2 = dx * dx + dz * dz
-                udotr = (ui - u[j]) * dx + (wi - w[j]) * dz
-                psum = pi + p[j]
-                # the viscous term sees a ghost's viscous velocity (uvg, wvg: its no-slip velocity when
-                # walls are no-slip, else its free-slip u, w); continuity sees its free-slip u, w
-                if wall_i:
+            if kind[i] == WALL:
+                # the viscous term sees the ghost's viscous velocity (uvg, wvg: its no-slip velocity when
+                # walls are no-slip, else its free-slip u, w); continuity sees its free-slip u, w. A ghost
+                # takes <grad rho> of its fluid partner (the module's docstring).
+                uvi = uvg[i]
+                wvi = wvg[i]
+                for k in range(nnb[i]):
+                    f = pair_f[o + k]
+                    j = nbr[i, k]
+                    dx = xi - x[j]
+                    dz = zi - z[j]
+                    r2 = dx * dx + dz * dz
+                    udotr = (ui - u[j]) * dx + (wi - w[j]) * dz
+                    psum = pi + p[j]
                     sgr = 2.0 * (gradx[j] * dx + gradz[j] * dz)
-                    vdotr = (uvg[i] - u[j]) * dx + (wvg[i] - w[j]) * dz
+                    vdotr = (uvi - u[j]) * dx + (wvi - w[j]) * dz
                     if wall_push_only and psum < 0.0:
                         psum = 0.0
-                elif kind[j] == WALL:
-                    sgr = 2.0 * (gxi * dx + gzi * dz)
-                    vdotr = (ui - uvg[j]) * dx + (wi - wvg[j]) * dz
-                    if wall_push_only and psum < 0.0:
-                        psum = 0.0
-                else:
+                    rhoj = rho[j]
+                    # -(P_i + P_j) + alpha h c0 rho0 pi_ij, the same at both ends (grad W is odd in r_ij)
+                    mom = visc_c * vdotr / (r2 + eps) - psum
+                    # the diffusion's pair term at i is delta h c0 (2 (rho_i - rho_j) - sgr) F V_j
+                    dd = diff_c * 2.0 * (rhoi - rhoj)
+                    fj = f * vol[j]
+                    fi = f * vi
+                    mxi += mom * fj * dx
+                    mzi += mom * fj * dz
+                    dri += fj * (rhoi * udotr + dd - diff_c * sgr)
+                    b[0, j] -= mom * fi * dx
+                    b[1, j] -= mom * fi * dz
+                    b[2, j] += fi * (rhoj * udotr + diff_c * sgr - dd)
+            else:
+                for k in range(nnb[i]):
+                    f = pair_f[o + k]
+                    j = nbr[i, k]
+                    dx = xi - x[j]
+                    dz = zi - z[j]
+                    r2 = dx * dx + dz * dz
+                    udotr = (ui - u[j]) * dx + (wi - w[j]) * dz
+                    psum = pi + p[j]
                     sgr = (gxi + gradx[j]) * dx + (gzi + gradz[j]) * dz
-                    vdotr = udotr
-                rhoj = rho[j]
-                # -(P_i + P_j) + alpha h c0 rho0 pi_ij, the same at both ends (grad W is odd in r_ij)
-                mom = visc_c * vdotr / (r2 + eps) - psum
-                # the diffusion's pair term at i is delta h c0 (2 (rho_i - rho_j) - sgr) F V_j
-                dd = diff_c * 2.0 * (rhoi - rhoj)
-                fj = f * vol[j]
-                fi = f * vi
-                mxi += mom * fj * dx
-                mzi += mom * fj * dz
-                dri += fj * (rhoi * udotr + dd - diff_c * sgr)
-                b[0, j] -= mom * fi * dx
-                b[1, j] -= mom * fi * dz
-                b[2, j] += fi * (rhoj * udotr + diff_c * sgr - dd)
+                    rhoj = rho[j]
+                    mom = visc_c * udotr / (r2 + eps) - psum
+                    dd = diff_c * 2.0 * (rhoi - rhoj)
+                    fj = f * vol[j]
+                    fi = f * vi
+                    mxi += mom * fj * dx
+                    mzi += mom * fj * dz
+                    dri += fj * (rhoi * udotr + dd - diff_c * sgr)
+                    b[0, j] -= mom * fi * dx
+                    b[1, j] -= mom * fi * dz
+                    b[2, j] += fi * (rhoj * udotr + diff_c * sgr - dd)
             b[0, i] += mxi
             b[1, i] += mzi
             b[2, i] += dri
