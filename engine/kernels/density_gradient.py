@@ -43,7 +43,7 @@ def volumes(n, m, rho, vol):
 
 
 @njit(parallel=True, cache=True)
-def _gradient_pairs(n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, kernel, buf, pair_f):
+def _gradient_pairs(first, n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, kernel, buf, pair_f):
     for c in prange(bounds.size - 1):
         b = buf[c]
         for comp in range(N_GRAD_COMPONENTS):
@@ -64,6 +64,22 @@ def _gradient_pairs(n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, kernel, bu
                 dz = zi - z[j]
                 f_row[k] = dx * dx + dz * dz
             kernel_f_row(f_row, cnt, h, kernel)
+            if i < first:
+                # a wall ghost's row: only its fluid partners' sums (a ghost's own <grad rho> is not
+                # computed; the force pass gives a ghost its partner's)
+                for k in range(cnt):
+                    f = f_row[k]
+                    j = nbr[i, k]
+                    dx = xi - x[j]
+                    dz = zi - z[j]
+                    fi = f * vi
+                    drho = rho[j] - rhoi
+                    b[0, j] -= fi * (dx * dx)
+                    b[1, j] -= fi * (dx * dz)
+                    b[2, j] -= fi * (dz * dz)
+                    b[3, j] += drho * fi * dx
+                    b[4, j] += drho * fi * dz
+                continue
             for k in range(cnt):
                 f = f_row[k]
                 j = nbr[i, k]
@@ -117,5 +133,5 @@ def _gradient_finish(first, n, buf, gradx, gradz):
 def density_gradient(first, n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, kernel, buf, pair_f, gradx, gradz):
     """<grad rho>^L of particles [first, n) from a half list over [0, n); fills pair_f, row i's pairs at
     pair_f[pair_off[i]:pair_off[i] + nnb[i]] (Simulation.layout_pairs)."""
-    _gradient_pairs(n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, kernel, buf, pair_f)
+    _gradient_pairs(first, n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, kernel, buf, pair_f)
     _gradient_finish(first, n, buf, gradx, gradz)
