@@ -66,7 +66,7 @@ def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_s
     all those of wall_kind (Simulation's layout right after its reordering), so every particle of a
     cell whose id is below q's has a lower index than a query q not of wall_kind: those cells are
     not scanned. The list is the same, row for row and in the same order; the build scans
-    about half the cells (7.3 -> 4 ms at 33k particles, 2 threads, measured).
+    about half the cells (6.2 -> 5.2 ms at 33k particles of a developed wave, 2 threads, measured).
 
     Writes only row q. nnb[q] may exceed nbr.shape[1]: the caller then grows nbr and rebuilds.
     """

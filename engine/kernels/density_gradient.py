@@ -2,7 +2,9 @@
 
 L_i = [sum_j (r_j - r_i) (x) grad_i W_ij V_j]^-1 and <grad rho>_i = L_i sum_j (rho_j - rho_i) grad_i W_ij V_j.
 
-Pairs are visited once (a half list: j > i in row i) and each pair adds to both ends.
+Pairs are visited once (a half list: j > i in row i) and each pair adds to both ends, except in a wall
+ghost's row (ghosts are [0, first)): a ghost's own gradient is never used, so its row adds to its fluid
+partners only.
 Threads own contiguous row blocks and accumulate into their own buffer rows
 (buf[c]), merged afterwards: no two threads write the same memory. The pass also
 stores the kernel factor F_ij (grad_i W_ij = F_ij r_ij, symmetric in i, j) for
@@ -42,6 +44,17 @@ def volumes(n, m, rho, vol):
         vol[i] = m[i] / rho[i]
 
 
+@njit(cache=True, inline="always")
+def _add_to_j(b, j, fi, dx, dz, drho):
+    """A pair's share at its j end, fi = F V_i: the moment sums (the same sign as at i, r_ij (x) r_ij being
+    even) and (rho_i - rho_j) F r_ji V_i = (rho_j - rho_i) F r_ij V_i."""
+    b[0, j] -= fi * (dx * dx)
+    b[1, j] -= fi * (dx * dz)
+    b[2, j] -= fi * (dz * dz)
+    b[3, j] += drho * fi * dx
+    b[4, j] += drho * fi * dz
+
+
 @njit(parallel=True, cache=True)
 def _gradient_pairs(first, n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, kernel, buf, pair_f):
     for c in prange(bounds.size - 1):
@@ -72,13 +85,7 @@ def _gradient_pairs(first, n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, ker
                     j = nbr[i, k]
                     dx = xi - x[j]
                     dz = zi - z[j]
-                    fi = f * vi
-                    drho = rho[j] - rhoi
-                    b[0, j] -= fi * (dx * dx)
-                    b[1, j] -= fi * (dx * dz)
-                    b[2, j] -= fi * (dz * dz)
-                    b[3, j] += drho * fi * dx
-                    b[4, j] += drho * fi * dz
+                    _add_to_j(b, j, f * vi, dx, dz, rho[j] - rhoi)
                 continue
             for k in range(cnt):
                 f = f_row[k]
@@ -97,12 +104,7 @@ def _gradient_pairs(first, n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, ker
                 m11 -= fj * qzz
                 gx += drho * fj * dx
                 gz += drho * fj * dz
-                b[0, j] -= fi * qxx
-                b[1, j] -= fi * qxz
-                b[2, j] -= fi * qzz
-                # (rho_i - rho_j) F r_ji V_i = (rho_j - rho_i) F r_ij V_i
-                b[3, j] += drho * fi * dx
-                b[4, j] += drho * fi * dz
+                _add_to_j(b, j, fi, dx, dz, drho)
             b[0, i] += m00
             b[1, i] += m01
             b[2, i] += m11

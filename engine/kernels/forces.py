@@ -19,6 +19,17 @@ DEAD = -1  # a deleted particle awaiting compaction at the next list rebuild
 N_RATE_COMPONENTS = 3  # rho (du/dt - g) in x, z; drho/dt
 
 
+@njit(cache=True, inline="always")
+def _shares(b, j, fj, fi, mom, dx, dz, rhoi, rhoj, udotr, dd, dsgr):
+    """A pair's momentum and density rates: adds j's share to b[:, j] and returns i's (fj = F V_j, fi = F V_i,
+    mom the momentum factor, dd = delta h c0 2 (rho_i - rho_j), dsgr = delta h c0 times the gradients' sum
+    along r_ij)."""
+    b[0, j] -= mom * fi * dx
+    b[1, j] -= mom * fi * dz
+    b[2, j] += fi * (rhoj * udotr + dsgr - dd)
+    return mom * fj * dx, mom * fj * dz, fj * (rhoi * udotr + dd - dsgr)
+
+
 @njit(parallel=True, cache=True)
 def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_off, pair_f, h, buf, uvg, wvg,
                 wall_push_only, visc_c, diff_c):
@@ -30,7 +41,7 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
 
     The wall ghosts are stored first ([0, ng), Simulation's layout) and the list is half (j > i) with
     ghost-ghost pairs left out, so a ghost meets fluid in its own row only and a fluid row holds no
-    ghost: the row's kind picks one of two loops, and the fluid loop reads no kind[j] (5-7 % off the
+    ghost: the row's kind picks one of two loops, and the fluid loop reads no kind[j] (6-8 % off the
     pass, bit for bit the same)."""
     eps = 0.01 * h * h
     for c in prange(bounds.size - 1):
@@ -73,14 +84,10 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
                     mom = visc_c * vdotr / (r2 + eps) - psum
                     # the diffusion's pair term at i is delta h c0 (2 (rho_i - rho_j) - sgr) F V_j
                     dd = diff_c * 2.0 * (rhoi - rhoj)
-                    fj = f * vol[j]
-                    fi = f * vi
-                    mxi += mom * fj * dx
-                    mzi += mom * fj * dz
-                    dri += fj * (rhoi * udotr + dd - diff_c * sgr)
-                    b[0, j] -= mom * fi * dx
-                    b[1, j] -= mom * fi * dz
-                    b[2, j] += fi * (rhoj * udotr + diff_c * sgr - dd)
+                    sx, sz, sr = _shares(b, j, f * vol[j], f * vi, mom, dx, dz, rhoi, rhoj, udotr, dd, diff_c * sgr)
+                    mxi += sx
+                    mzi += sz
+                    dri += sr
             else:
                 for k in range(nnb[i]):
                     f = pair_f[o + k]
@@ -94,14 +101,10 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
                     rhoj = rho[j]
                     mom = visc_c * udotr / (r2 + eps) - psum
                     dd = diff_c * 2.0 * (rhoi - rhoj)
-                    fj = f * vol[j]
-                    fi = f * vi
-                    mxi += mom * fj * dx
-                    mzi += mom * fj * dz
-                    dri += fj * (rhoi * udotr + dd - diff_c * sgr)
-                    b[0, j] -= mom * fi * dx
-                    b[1, j] -= mom * fi * dz
-                    b[2, j] += fi * (rhoj * udotr + diff_c * sgr - dd)
+                    sx, sz, sr = _shares(b, j, f * vol[j], f * vi, mom, dx, dz, rhoi, rhoj, udotr, dd, diff_c * sgr)
+                    mxi += sx
+                    mzi += sz
+                    dri += sr
             b[0, i] += mxi
             b[1, i] += mzi
             b[2, i] += dri
