@@ -20,10 +20,27 @@ N_RATE_COMPONENTS = 3  # rho (du/dt - g) in x, z; drho/dt
 
 
 @njit(cache=True, inline="always")
-def _shares(b, j, fj, fi, mom, dx, dz, rhoi, rhoj, udotr, dd, dsgr):
-    """A pair's momentum and density rates: adds j's share to b[:, j] and returns i's (fj = F V_j, fi = F V_i,
-    mom the momentum factor, dd = delta h c0 2 (rho_i - rho_j), dsgr = delta h c0 times the gradients' sum
-    along r_ij)."""
+def _pair(k, o, i, xi, zi, ui, wi, pi, x, z, u, w, p, nbr, pair_f):
+    """Pair k of row i (its flat cache starting at o): F, j, r_ij, |r_ij|^2, (u_i - u_j).r_ij and P_i + P_j."""
+    j = nbr[i, k]
+    dx = xi - x[j]
+    dz = zi - z[j]
+    return pair_f[o + k], j, dx, dz, dx * dx + dz * dz, (ui - u[j]) * dx + (wi - w[j]) * dz, pi + p[j]
+
+
+@njit(cache=True, inline="always")
+def _pair_rates(b, j, f, dx, dz, r2, udotr, vdotr, psum, sgr, rhoi, vi, rho, vol, visc_c, eps, diff_c):
+    """A pair's momentum and density rates: adds j's share to b[:, j] and returns i's. vdotr is the
+    viscous term's (u_i - u_j).r_ij (a ghost's viscous velocity at a wall), sgr the two gradients' sum
+    along r_ij, psum P_i + P_j."""
+    rhoj = rho[j]
+    # -(P_i + P_j) + alpha h c0 rho0 pi_ij, the same at both ends (grad W is odd in r_ij)
+    mom = visc_c * vdotr / (r2 + eps) - psum
+    # the diffusion's pair term at i is delta h c0 (2 (rho_i - rho_j) - sgr) F V_j
+    dd = diff_c * 2.0 * (rhoi - rhoj)
+    dsgr = diff_c * sgr
+    fi = f * vi
+    fj = f * vol[j]
     b[0, j] -= mom * fi * dx
     b[1, j] -= mom * fi * dz
     b[2, j] += fi * (rhoj * udotr + dsgr - dd)
@@ -68,40 +85,22 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
                 uvi = uvg[i]
                 wvi = wvg[i]
                 for k in range(nnb[i]):
-                    f = pair_f[o + k]
-                    j = nbr[i, k]
-                    dx = xi - x[j]
-                    dz = zi - z[j]
-                    r2 = dx * dx + dz * dz
-                    udotr = (ui - u[j]) * dx + (wi - w[j]) * dz
-                    psum = pi + p[j]
-                    sgr = 2.0 * (gradx[j] * dx + gradz[j] * dz)
+                    f, j, dx, dz, r2, udotr, psum = _pair(k, o, i, xi, zi, ui, wi, pi, x, z, u, w, p, nbr, pair_f)
                     vdotr = (uvi - u[j]) * dx + (wvi - w[j]) * dz
                     if wall_push_only and psum < 0.0:
                         psum = 0.0
-                    rhoj = rho[j]
-                    # -(P_i + P_j) + alpha h c0 rho0 pi_ij, the same at both ends (grad W is odd in r_ij)
-                    mom = visc_c * vdotr / (r2 + eps) - psum
-                    # the diffusion's pair term at i is delta h c0 (2 (rho_i - rho_j) - sgr) F V_j
-                    dd = diff_c * 2.0 * (rhoi - rhoj)
-                    sx, sz, sr = _shares(b, j, f * vol[j], f * vi, mom, dx, dz, rhoi, rhoj, udotr, dd, diff_c * sgr)
+                    sx, sz, sr = _pair_rates(b, j, f, dx, dz, r2, udotr, vdotr, psum,
+                                             2.0 * (gradx[j] * dx + gradz[j] * dz), rhoi, vi, rho, vol,
+                                             visc_c, eps, diff_c)
                     mxi += sx
                     mzi += sz
                     dri += sr
             else:
                 for k in range(nnb[i]):
-                    f = pair_f[o + k]
-                    j = nbr[i, k]
-                    dx = xi - x[j]
-                    dz = zi - z[j]
-                    r2 = dx * dx + dz * dz
-                    udotr = (ui - u[j]) * dx + (wi - w[j]) * dz
-                    psum = pi + p[j]
-                    sgr = (gxi + gradx[j]) * dx + (gzi + gradz[j]) * dz
-                    rhoj = rho[j]
-                    mom = visc_c * udotr / (r2 + eps) - psum
-                    dd = diff_c * 2.0 * (rhoi - rhoj)
-                    sx, sz, sr = _shares(b, j, f * vol[j], f * vi, mom, dx, dz, rhoi, rhoj, udotr, dd, diff_c * sgr)
+                    f, j, dx, dz, r2, udotr, psum = _pair(k, o, i, xi, zi, ui, wi, pi, x, z, u, w, p, nbr, pair_f)
+                    sx, sz, sr = _pair_rates(b, j, f, dx, dz, r2, udotr, udotr, psum,
+                                             (gxi + gradx[j]) * dx + (gzi + gradz[j]) * dz, rhoi, vi, rho, vol,
+                                             visc_c, eps, diff_c)
                     mxi += sx
                     mzi += sz
                     dri += sr
