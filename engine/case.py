@@ -153,6 +153,14 @@ class NumericsSpec(_Strict):
     # rule cancels, and pushed up it at 490 m/s^2, to 9.6 m/s (docs/beach.md, session 13); not yet
     # measured over a whole run
     ghost_tension: bool = True
+    # a ghost whose mirror point has a sparse fluid neighbourhood, a Shepard sum s = sum_j W_j V_j below this
+    # (about 1 in the bulk, 0.5 at a flat free surface), takes the mirror's pressure scaled by s / this value;
+    # 0 (default) is the method (method.md section 3). At dx0 = 0.01 m a swash droplet of five particles on
+    # paper-beach's slope (2-6 fluid and 15-21 ghost neighbours) rang at +-150 kPa: its ghosts, fitted to
+    # the droplet alone, copied its pressure, pulled it into the slope in tension and pushed it off
+    # compressed, until it passed 1.3 rho0 (36.4887 s); a smaller step after the first excursion did not
+    # stop it, 0.5 did (docs/beach.md, session 17). Not yet measured over a whole run
+    ghost_dry_taper: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.0
 
 
 def _check_name(v: str) -> str:

@@ -361,7 +361,7 @@ class Simulation:
         if sc.ng:
             update_ghosts(sc.ng, P.x, P.z, sc.xm, sc.zm, sc.nx, sc.nz, self.mlist.nbr, self.mlist.nnb,
                           P.x, P.z, P.u, P.w, P.rho, P.p, P.m, self.h, self.kernel, self.rho0, self.c0,
-                          self.gravity, self.no_slip, self.visc_ug, self.visc_wg)
+                          self.gravity, self.no_slip, self.visc_ug, self.visc_wg, self.spec.numerics.ghost_dry_taper)
         t1 = time.perf_counter()
         volumes(P.n, P.m, P.rho, P.vol)
         density_gradient(P.ng, P.n, self.bounds, P.x, P.z, P.rho, P.vol, self.nlist.nbr, self.nlist.nnb,

@@ -526,6 +526,7 @@ def test_ghost_fit_stays_within_the_range_of_its_particles(kernel):
     across them): the linear fit alone extrapolates below the film's lowest pressure; the ghost takes
     no value outside the range of the particles it is fitted to (paper-beach's shoreline film)."""
     from engine.kernels.ghosts import update_ghosts
+    kernel = KERNELS[kernel]
     h = 0.013
     xs = np.arange(-0.05, 0.0501, 0.007)
     fx = np.concatenate([xs, xs])
@@ -603,3 +604,49 @@ def test_a_no_slip_floor_drags_a_flow_along_it_without_compressing_it():
         rates[slip] = (P.ax[near].copy(), P.drho[near].copy())
     assert np.all(rates["no_slip"][0] < rates["free_slip"][0] - 1e-3)
     np.testing.assert_allclose(rates["no_slip"][1], rates["free_slip"][1], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_ghost_dry_taper_scales_the_pressure_of_a_sparse_mirror_only(kernel):
+    """numerics.ghost_dry_taper: a ghost whose mirror point holds a few particles (a droplet: Shepard sum s
+    well below a flat free surface's 0.5) takes the droplet's pressure times s / taper; a ghost under a
+    full support (s ~ 1) is not touched; taper 0 (the default) is the method."""
+    from engine.kernels.ghosts import update_ghosts
+    kernel = KERNELS[kernel]
+    h, dx = 0.012, 0.01
+    # two ghosts: one whose mirror point lies one dx0 above a droplet of three particles, one under a
+    # 13 x 13 block of fluid (full support)
+    drop_x, drop_z = np.arange(3) * dx, np.full(3, 0.005)
+    blk_x, blk_z = np.meshgrid(1.0 + (np.arange(13) - 6) * dx, 0.005 + np.arange(13) * dx, indexing="ij")
+    fx = np.concatenate([drop_x, blk_x.ravel()])
+    fz = np.concatenate([drop_z, blk_z.ravel()])
+    ng = 2
+    x = np.concatenate([[dx, 1.0], fx])
+    z = np.concatenate([[-0.015, -0.005], fz])
+    p = np.concatenate([[0.0, 0.0], np.full(fx.size, 40_000.0)])  # a droplet ringing at 40 kPa
+    u = np.zeros(x.size)
+    w = np.zeros(x.size)
+    rho = np.full(x.size, RHO0)
+    m = np.full(x.size, RHO0 * dx * dx)
+    xm, zm = np.array([dx, 1.0]), np.array([0.015, 0.065])  # the block's mirror point at its centre
+    nxg, nzg = np.zeros(2), np.ones(2)
+    rc = smoothing.support_radius(kernel, h)
+    rows = [np.where(np.hypot(x - xm[g], z - zm[g]) < rc)[0] for g in range(ng)]
+    rows = [r[r >= ng] for r in rows]
+    width = max(r.size for r in rows)
+    mnbr = np.zeros((ng, width), dtype=np.int64)
+    for g, r in enumerate(rows):
+        mnbr[g, :r.size] = r
+    mnnb = np.array([r.size for r in rows], dtype=np.int64)
+    shep = [float((naive.kernel_w(np.hypot(x[r] - xm[g], z[r] - zm[g]), h, kernel) * m[r] / rho[r]).sum())
+            for g, r in enumerate(rows)]
+    assert shep[0] < 0.25 and shep[1] > 0.9
+    out = {}
+    for taper in (0.0, 0.5):
+        pp = p.copy()
+        update_ghosts(ng, x, z, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, pp, m, h, kernel, RHO0, 20.0, 0.0,
+                      False, np.empty(ng), np.empty(ng), taper)
+        out[taper] = pp[:ng].copy()
+    np.testing.assert_allclose(out[0.0], 40_000.0, rtol=1e-9)  # uniform field: the fit gives it back
+    assert out[0.5][0] == pytest.approx(40_000.0 * shep[0] / 0.5, rel=1e-9)
+    assert out[0.5][1] == out[0.0][1]

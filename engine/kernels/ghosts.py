@@ -22,12 +22,15 @@ GHOST_BLOCK = 64  # ghosts per parallel task (one scratch row each)
 
 @njit(parallel=True, cache=True)
 def update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m,
-                  h, kernel, rho0, c0, gravity, no_slip, uvg, wvg):
+                  h, kernel, rho0, c0, gravity, no_slip, uvg, wvg, dry_taper=0.0):
     """Overwrite p, rho, u, w of ghosts [0, ng) from their mirror points; u, w get the free-slip velocity.
 
     uvg, wvg (length >= ng): the ghosts' velocity for the viscous term, u_g = -u_m when no_slip, else
     the free-slip u, w. Continuity takes the free-slip velocity either way (as Marrone et al. 2011 and
     Adami et al. 2012 do), so a no-slip wall drags the fluid without compressing it. Writes only row g.
+
+    dry_taper > 0 (numerics.ghost_dry_taper): where the mirror point's Shepard sum s = sum_j W_j V_j is below
+    dry_taper, the ghost's P_m is scaled by s / dry_taper (the ghost_dry_taper field in engine/case.py says why).
     """
     inv_c2 = 1.0 / (c0 * c0)
     inv_h = 1.0 / h
@@ -36,12 +39,12 @@ def update_ghosts(ng, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, 
         w_row = np.empty(mnbr.shape[1])
         for g in range(blk * GHOST_BLOCK, min((blk + 1) * GHOST_BLOCK, ng)):
             _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, rho0,
-                          gravity, no_slip, inv_c2, inv_h, w_row, uvg, wvg)
+                          gravity, no_slip, inv_c2, inv_h, w_row, uvg, wvg, dry_taper)
 
 
 @njit(cache=True, inline="always")
 def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m, h, kernel, rho0,
-                  gravity, no_slip, inv_c2, inv_h, w_row, uvg, wvg):
+                  gravity, no_slip, inv_c2, inv_h, w_row, uvg, wvg, dry_taper):
     """Fields of ghost g from its mirror point; w_row: scratch of the row's kernel values."""
     a00 = a01 = a02 = a11 = a12 = a22 = 0.0
     p0 = p1 = p2 = u0 = u1 = u2 = w0 = w1 = w2 = 0.0
@@ -114,6 +117,8 @@ def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m
         pm = min(max(pm, plo), phi)
         um = min(max(um, ulo), uhi)
         wm = min(max(wm, wlo), whi)
+        if a00 < dry_taper:
+            pm *= a00 / dry_taper  # a mirror point sparser than a flat free surface's (a droplet, a thin film)
     rhom = rho0 + pm * inv_c2
     pg = pm - rhom * gravity * (zg[g] - zm[g])  # g = (0, -gravity)
     p[g] = pg
