@@ -630,16 +630,9 @@ def test_ghost_dry_taper_scales_the_pressure_of_a_sparse_mirror_only(kernel):
     m = np.full(x.size, RHO0 * dx * dx)
     xm, zm = np.array([dx, 1.0]), np.array([0.015, 0.065])  # the block's mirror point at its centre
     nxg, nzg = np.zeros(2), np.ones(2)
-    rc = smoothing.support_radius(kernel, h)
-    rows = [np.where(np.hypot(x - xm[g], z - zm[g]) < rc)[0] for g in range(ng)]
-    rows = [r[r >= ng] for r in rows]
-    width = max(r.size for r in rows)
-    mnbr = np.zeros((ng, width), dtype=np.int64)
-    for g, r in enumerate(rows):
-        mnbr[g, :r.size] = r
-    mnnb = np.array([r.size for r in rows], dtype=np.int64)
-    shep = [float((naive.kernel_w(np.hypot(x[r] - xm[g], z[r] - zm[g]), h, kernel) * m[r] / rho[r]).sum())
-            for g, r in enumerate(rows)]
+    kind = np.concatenate([np.full(ng, WALL), np.full(fx.size, FLUID)])
+    mnbr, mnnb = table(naive.neighbours(xm, zm, x, z, smoothing.support_radius(kernel, h), kind, WALL))
+    shep = naive.kernel_sum(xm, zm, fx, fz, m[ng:] / rho[ng:], h, kernel)
     assert shep[0] < 0.25 and shep[1] > 0.9
     out = {}
     for taper in (0.0, 0.5):
