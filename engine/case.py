@@ -159,8 +159,9 @@ class NumericsSpec(_Strict):
     # paper-beach's slope (2-6 fluid and 15-21 ghost neighbours) rang at +-150 kPa: its ghosts, fitted to
     # the droplet alone, copied its pressure, pulled it into the slope in tension and pushed it off
     # compressed, until it passed 1.3 rho0 (36.4887 s); a smaller step after the first excursion did not
-    # stop it, 0.5 did to 38.6 s (docs/beach.md, session 17), and 0.2 too (session 18); but at 0.02 m over 20 s it lowered the run-up from
-    # 0.83 to 0.71 x Hunt (0.2: 0.73 x), against the same engine without it (session 18), so it stays off
+    # stop it, 0.5 did to 38.6 s (docs/beach.md, session 17), and 0.2 too (session 18); but at 0.02 m over
+    # 20 s it lowered the run-up from 0.83 to 0.71 x Hunt (0.2: 0.73 x), against the same engine without it
+    # (session 18), so it stays off
     ghost_dry_taper: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.0
 
 
