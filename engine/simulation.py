@@ -180,6 +180,8 @@ class Simulation:
         self.h, self.rc, self.kernel = sc.h, sc.rc, sc.kernel
         self.c0, self.rho0, self.gravity = sc.c0, sc.rho0, sc.gravity
         self.alpha, self.delta, self.cfl = num.alpha, num.delta, num.cfl
+        # the ghosts' options (numerics.ghost_tension, numerics.ghost_dry_taper), read once like the rest
+        self.ghost_tension, self.ghost_dry_taper = num.ghost_tension, num.ghost_dry_taper
         self.dt_fixed = num.dt
         self.no_penetration = (spec.scene == "beach") if num.no_penetration is None else num.no_penetration
         self.no_slip = (spec.scene == "beach") if num.wall_slip is None else num.wall_slip == "no_slip"
@@ -361,7 +363,7 @@ class Simulation:
         if sc.ng:
             update_ghosts(sc.ng, P.x, P.z, sc.xm, sc.zm, sc.nx, sc.nz, self.mlist.nbr, self.mlist.nnb,
                           P.x, P.z, P.u, P.w, P.rho, P.p, P.m, self.h, self.kernel, self.rho0, self.c0,
-                          self.gravity, self.no_slip, self.visc_ug, self.visc_wg, self.spec.numerics.ghost_dry_taper)
+                          self.gravity, self.no_slip, self.visc_ug, self.visc_wg, self.ghost_dry_taper)
         t1 = time.perf_counter()
         volumes(P.n, P.m, P.rho, P.vol)
         density_gradient(P.ng, P.n, self.bounds, P.x, P.z, P.rho, P.vol, self.nlist.nbr, self.nlist.nnb,
@@ -370,7 +372,7 @@ class Simulation:
         fluid_rates(P.ng, P.n, self.bounds, P.x, P.z, P.u, P.w, P.rho, P.p, P.vol, P.kind, P.gradx, P.gradz,
                     self.nlist.nbr, self.nlist.nnb, self.pair_off, self.pair_f, self.rate_buf, self.h, self.c0,
                     self.rho0, self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho, self.visc_ug,
-                    self.visc_wg, self.spec.numerics.ghost_tension)
+                    self.visc_wg, self.ghost_tension)
         t3 = time.perf_counter()
         self.timings["walls"] += t1 - t0
         self.timings["density_gradient"] += t2 - t1
