@@ -433,6 +433,34 @@ def test_a_run_restarts_with_another_time_step_and_says_so(tmp_path):
     assert not checkpoints.checkpoint_path(out).exists()  # completed: removed
 
 
+def test_a_completed_run_that_kept_its_end_state_goes_on_to_a_longer_duration(tmp_path):
+    """run_case(keep_final=True) keeps a completed run's end state as final.npz; run_case of the same case with
+    a longer duration and restart_from=<that directory> goes on from it, and its gauges are those of the
+    uninterrupted longer run bit for bit (the short run ends on a sample time)."""
+    short = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.6})
+    long_ = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 1.2})
+    out = tmp_path / "run"
+    first = run_case(short, out, keep_final=True)
+    final = checkpoints.final_path(out)
+    assert first["status"] == "completed" and first["checkpoints"]["final"] == str(final)
+    assert float(checkpoints.read_checkpoint(final)["t"]) == pytest.approx(0.6)
+    assert not checkpoints.checkpoint_path(out).exists()
+    # without keep_final a completed run leaves no state behind, as before
+    assert "checkpoints" not in run_case(short, tmp_path / "plain_short")
+    assert not checkpoints.final_path(tmp_path / "plain_short").exists()
+    longer = run_case(long_, out, restart_from=out, keep_final=True)
+    assert longer["status"] == "completed" and longer["t_end"] == pytest.approx(1.2)
+    (r,) = longer["checkpoints"]["restarts"]
+    assert r["t"] == pytest.approx(0.6) and r["changes"] == {"duration": [0.6, 1.2]} and r["from"] == str(final)
+    assert float(checkpoints.read_checkpoint(final)["t"]) == pytest.approx(1.2)
+    plain = run_case(long_, tmp_path / "plain")
+    assert longer["steps"] == plain["steps"]
+    with xr.open_dataset(out / "gauges.nc", decode_times=False) as a, \
+            xr.open_dataset(tmp_path / "plain" / "gauges.nc", decode_times=False) as b:
+        for name in ("time", "eta", "pressure", "fluid_mass"):
+            assert np.allclose(a[name].values, b[name].values, equal_nan=True, **TOL), name
+
+
 def test_run_long_refuses_a_restart_that_does_not_fit_with_exit_2(tmp_path):
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
     proc = subprocess.run([sys.executable, "-m", "validation.run_long", "still-water", "--set", "resolution.dx=0.05",

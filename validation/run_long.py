@@ -14,6 +14,12 @@ give the same gauges as an uninterrupted run). Prints the summary's headline fig
 fixed dt broke the stability bound, continued with the CFL step), when OUT holds no checkpoint of the case
 to resume; the restart (time, changed fields, source) is kept in summary.json under checkpoints.restarts.
 A checkpoint that differs in anything else is refused (exit 2).
+
+--keep-final keeps the end state of a completed run as OUT/final.npz, so that the run can be lengthened later
+without starting again from t = 0 (a 20 s run taken on to 40 s):
+
+    python -m validation.run_long paper-beach --set resolution.dx=0.02 --set numerics.dt=null \
+        --set duration=40 --out runs/beach02 --restart-from runs/beach02 --keep-final
 """
 
 from __future__ import annotations
@@ -42,11 +48,14 @@ def main(argv=None) -> int:
     ap.add_argument("--restart-from", metavar="CHECKPOINT",
                     help="a checkpoint (file or run directory) of this case with another dt, CFL or duration to start "
                          "from when OUT has none of the case to resume")
+    ap.add_argument("--keep-final", action="store_true",
+                    help="keep the end state of a completed run as OUT/final.npz, to lengthen it later with "
+                         "--set duration=... --restart-from OUT")
     args = ap.parse_args(argv)
     spec = resolve(args.case, parse_sets(args.set))
     try:
         s = run_case(spec, args.out, checkpoint_every_s=args.checkpoint_every, snapshots=args.snapshots,
-                     restart_from=args.restart_from)
+                     restart_from=args.restart_from, keep_final=args.keep_final)
     except RestartError as e:
         print(f"run_long: --restart-from: {e}", file=sys.stderr)
         return 2

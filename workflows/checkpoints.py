@@ -1,6 +1,9 @@
 """Checkpoint files of a run: the particle state every N simulated seconds, written atomically, and resuming.
 
     <checkpoint dir>/checkpoint.npz    the latest state of the run (engine.checkpoint.state_dict)
+    <checkpoint dir>/final.npz         the state at the end of a completed run, kept only when asked for
+                                       (`run_case(keep_final=True)`): a later run restarts from it to go on
+                                       with a longer duration (`restart`)
 
 A checkpoint is written to a temporary file in the same directory, flushed and fsync'ed, then renamed over
 the previous one with os.replace (and the directory fsync'ed): a crash at any moment leaves the previous
@@ -26,11 +29,16 @@ import numpy as np
 from engine.checkpoint import check_compatible, load_state, state_dict
 
 CHECKPOINT_NAME = "checkpoint.npz"
+FINAL_NAME = "final.npz"
 log = logging.getLogger(__name__)
 
 
 def checkpoint_path(directory: str | os.PathLike) -> Path:
     return Path(directory) / CHECKPOINT_NAME
+
+
+def final_path(directory: str | os.PathLike) -> Path:
+    return Path(directory) / FINAL_NAME
 
 
 def _fsync_dir(directory: Path) -> None:
@@ -131,10 +139,12 @@ class RestartError(ValueError):
 def restart(sim, path: str | os.PathLike) -> float:
     """Load the checkpoint at path (a file, or a directory holding checkpoint.npz) into sim, whose case may
     differ from the checkpoint's in its time stepping or duration (engine.checkpoint.RESTART_FIELDS); the time
-    restarted from. Unlike `resume`, asked for by name: RestartError when it cannot be read or does not fit."""
+    restarted from. Unlike `resume`, asked for by name: RestartError when it cannot be read or does not fit.
+    A directory gives its checkpoint.npz (a run that stopped), else its final.npz (a completed run that kept
+    its end state: restarted with a longer duration, it goes on)."""
     p = Path(path)
     if p.is_dir():
-        p = checkpoint_path(p)
+        p = checkpoint_path(p) if checkpoint_path(p).is_file() else final_path(p)
     if not p.is_file():
         raise RestartError(f"no checkpoint at {p}")
     state = read_checkpoint(p)

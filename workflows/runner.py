@@ -14,6 +14,7 @@ import numpy as np
 
 import engine
 from engine.case import CaseSpec, case_warnings, resolve_case
+from engine.checkpoint import state_dict
 from engine.simulation import Simulation
 from validation.analysis import analyse, reference_series, reflection_gauges
 from workflows import checkpoints
@@ -71,7 +72,8 @@ def _clean(v):
 def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], None] | None = None,
              should_stop: Callable[[], bool] | None = None, snapshots: bool = False,
              checkpoint_every_s: float | None = None, resume: bool = True,
-             checkpoint_dir: str | Path | None = None, restart_from: str | Path | None = None) -> dict:
+             checkpoint_dir: str | Path | None = None, restart_from: str | Path | None = None,
+             keep_final: bool = False) -> dict:
     """Run one case and write its three files into out_dir (created); returns the summary dict.
 
     checkpoint_every_s: write the particle state to <checkpoint_dir>/checkpoint.npz (default: out_dir) every
@@ -85,6 +87,10 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     (engine.checkpoint.RESTART_FIELDS: a fixed dt that broke the stability bound, continued with the CFL
     step) to start from when checkpoint_dir holds no checkpoint of this case to resume;
     checkpoints.RestartError when it does not fit. Reported as summary["checkpoints"]["restarts"].
+    keep_final: a completed run also writes its end state to <checkpoint_dir>/final.npz (named in
+    summary["checkpoints"]["final"]), so that a later run_case of the same case with a longer duration and
+    restart_from=<that directory> goes on from it instead of from t = 0; ValueError when the run cannot be
+    checkpointed (an observer keeps data outside a record).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -101,6 +107,8 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     # a checkpoint must hold all the run collects: observers keeping their data in records (the beach's
     # run-up and noise) allow one; snapshot files do not
     resumable = sim.resumable
+    if keep_final and not resumable:
+        raise ValueError("keep_final: this run cannot keep its end state: an observer keeps data outside a record")
     resumed_from = checkpoints.resume(sim, ckpt_dir) if resume and resumable else None
     if restart_from is not None and resumed_from is None:
         if not resumable:
@@ -117,6 +125,11 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
 
         metrics.update(beach_metrics(spec, beach_rec, res.times, res.eta))
         metrics["snapshot_files"] = [str(Path(f).relative_to(out)) for f in write_beach_outputs(beach_rec, spec, out)]
+    final = None
+    if keep_final and res.status == "completed":
+        final = checkpoints.final_path(ckpt_dir)
+        ckpt_dir.mkdir(parents=True, exist_ok=True)
+        checkpoints.write_checkpoint(final, state_dict(sim))
     eta_ref = reference_series(spec, res.times)
     summary = {
         "case": spec.name,
@@ -141,8 +154,9 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         "density_excursions": res.extra.get("density_excursions"),
         "boundary": {k: v for k, v in res.extra.items() if k != "density_excursions"},
         **({"checkpoints": {**(ckpt.report() if ckpt else {}), "resumed_from_t": resumed_from,
-                            **({"restarts": sim.restarts} if sim.restarts else {})}}
-           if ckpt is not None or resumed_from is not None or sim.restarts else {}),
+                            **({"restarts": sim.restarts} if sim.restarts else {}),
+                            **({"final": str(final)} if final is not None else {})}}
+           if ckpt is not None or resumed_from is not None or sim.restarts or final is not None else {}),
         "started_at": started.isoformat(),
         "versions": versions(),
     }
