@@ -105,6 +105,29 @@ def test_a_one_layer_swash_tongue_counts_and_a_lone_droplet_does_not():
     assert r.z_particle == pytest.approx(z_tip - DX * SIN, abs=1.5 * DX * SIN)
 
 
+def test_the_connected_front_leaves_out_water_stranded_above_the_swash():
+    """A swash tongue one layer thick up to s_tip (from below the still-water line, where the lattice's wedge
+    is thinner than a layer) and a cluster of 3 x 2 particles 0.5 m further up the slope (water an earlier
+    uprush left behind): the top-down kernel front reads the cluster, the connected front the tongue's tip.
+    On still water the two agree."""
+    x, z = _slope_water(0.0)
+    still = _wet(x, z)
+    assert still.z_connected == pytest.approx(still.z_kernel, abs=0.25 * DX * SIN + 1e-9)
+    assert still.x_connected == pytest.approx(GEOM.toe_x + (still.z_connected - GEOM.toe_z) / TAN, abs=1e-9)
+    s_tip = 0.5 / SIN + 0.2
+    st = np.arange(0.5 / SIN - 0.2, s_tip, DX)
+    tx, tz = _on_slope(st, np.full(st.size, 0.5 * DX))
+    cs, cn = np.meshgrid(s_tip + 0.5 + np.array([0.0, DX, 2 * DX]), np.array([0.5, 1.5]) * DX)
+    cx, cz = _on_slope(cs.ravel(), cn.ravel())
+    r = _wet(np.concatenate([x, tx, cx]), np.concatenate([z, tz, cz]))
+    z_tip = GEOM.toe_z + s_tip * SIN
+    assert r.z_kernel > z_tip + 0.5 * SIN - 2 * DX  # the cluster, 0.5 m further up the slope
+    assert r.z_connected == pytest.approx(z_tip, abs=1.5 * DX * SIN + 1e-9)
+    # no water at the scan's start (half the toe depth below still water): no connected front
+    dry = _wet(cx, cz)
+    assert math.isnan(dry.z_connected) and dry.z_kernel == pytest.approx(r.z_kernel)
+
+
 def test_kernel_front_matches_a_numpy_twin():
     x, z = _slope_water(0.05)
     level = 0.5 * wall_fraction(0.5 * DX, H_SM, GAUSSIAN)
@@ -170,6 +193,26 @@ def test_the_run_up_csv_reads_back_into_the_same_keys(tmp_path):
     assert a["runup_periods"] >= 3 and a["runup_m"] == pytest.approx(0.15 * math.cos(math.pi * 0.02), rel=1e-6)
     for key in ("runup_m", "runup_max_m", "runup_raw_m", "runup_particle_m", "runup_periods"):
         assert b[key] == pytest.approx(a[key], rel=1e-5), key  # the CSV keeps 6 significant digits
+    assert "runup_connected_m" not in a  # the samples above have no connected front
+    # with one, it is kept; a CSV written before the column existed still reads (the series NaN)
+    rec2 = BeachRecord(band=noise_band(spec))
+    for tk, zk, xk, zp, xp, mnd, nb in zip(*(rec.arrays()[k] for k in ("runup_t", "runup_z", "runup_x",
+                                                                        "runup_particle_z", "runup_particle_x",
+                                                                        "min_normal_distance", "n_below"))):
+        rec2.add_runup(float(tk), RunupSample(zk, xk, zp, xp, mnd, int(nb), zk - 0.02, xk - 0.12))
+    write_runup_csv(rec2, tmp_path / "runup2.csv")
+    c = runup_keys(spec, read_runup_csv(tmp_path / "runup2.csv"))
+    assert c["runup_connected_m"] == pytest.approx(a["runup_m"] - 0.02, rel=1e-5)
+    assert c["runup_connected_ratio"] == pytest.approx(c["runup_connected_m"] / c["runup_hunt_m"])
+    lines = (tmp_path / "runup2.csv").read_text().splitlines()
+    cols = lines[0].split(",")
+    keep = [i for i, name in enumerate(cols) if not name.startswith("runup_connected")]
+    (tmp_path / "old.csv").write_text("\n".join(",".join(ln.split(",")[i] for i in keep) for ln in lines) + "\n")
+    old = read_runup_csv(tmp_path / "old.csv")
+    assert "runup_connected_z" not in old and runup_keys(spec, old)["runup_m"] == pytest.approx(c["runup_m"])
+    back = BeachRecord()
+    back.set_series(old)
+    assert np.isnan(back.arrays()["runup_connected_z"]).all() and len(back.runup_connected_z) == len(back.runup_t)
 
 
 def test_runup_statistics_short_window_is_one_period():

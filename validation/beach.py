@@ -67,6 +67,8 @@ class BeachRecord:
     runup_x: list = field(default_factory=list)
     runup_particle_z: list = field(default_factory=list)  # highest wet particle
     runup_particle_x: list = field(default_factory=list)
+    runup_connected_z: list = field(default_factory=list)  # front connected to the sea
+    runup_connected_x: list = field(default_factory=list)
     min_normal_distance: list = field(default_factory=list)  # m; < 0: a particle behind the slope
     n_below: list = field(default_factory=list)
     noise: list = field(default_factory=list)  # dicts from pressure_noise(), with "t"
@@ -82,11 +84,14 @@ class BeachRecord:
         self.runup_x.append(sample.x_kernel)
         self.runup_particle_z.append(sample.z_particle)
         self.runup_particle_x.append(sample.x_particle)
+        self.runup_connected_z.append(sample.z_connected)
+        self.runup_connected_x.append(sample.x_connected)
         self.min_normal_distance.append(sample.min_normal_distance)
         self.n_below.append(sample.n_below)
 
     SERIES = ("runup_t", "runup_z", "runup_x", "runup_particle_z", "runup_particle_x",
-              "min_normal_distance", "n_below")
+              "runup_connected_z", "runup_connected_x", "min_normal_distance", "n_below")
+    ADDED = ("runup_connected_z", "runup_connected_x")  # since session 19: NaN in older checkpoints and CSVs
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: np.asarray(getattr(self, k), dtype=np.float64) for k in self.SERIES}
@@ -103,9 +108,12 @@ class BeachRecord:
         return st
 
     def set_series(self, series: dict) -> None:
-        """The run-up series from arrays keyed as SERIES (arrays(), a checkpoint, read_runup_csv)."""
+        """The run-up series from arrays keyed as SERIES (arrays(), a checkpoint, read_runup_csv); a series
+        added since the arrays were written (ADDED) is NaN throughout."""
+        n = np.size(series["runup_t"])
         for k in self.SERIES:
-            vals = np.asarray(series[k], dtype=np.float64).tolist()
+            vals = (np.asarray(series[k], dtype=np.float64) if k in series or k not in self.ADDED
+                    else np.full(n, np.nan)).tolist()
             setattr(self, k, [int(v) for v in vals] if k == "n_below" else vals)
 
     def load_state(self, st: dict) -> None:
@@ -503,6 +511,11 @@ def runup_keys(spec: CaseSpec, arr: dict) -> dict:
         out["runup_m"], out["runup_max_m"] = st["mean"], st["max"]
         out["runup_raw_m"], out["runup_raw_max_m"] = raw["mean"], raw["max"]
         out["runup_particle_m"], out["runup_particle_max_m"] = sp["mean"], sp["max"]
+        zc = arr.get("runup_connected_z")
+        if zc is not None and np.isfinite(zc).any():
+            sc = runup_statistics(arr["runup_t"], despike(zc), T, win)
+            out["runup_connected_m"], out["runup_connected_max_m"] = sc["mean"], sc["max"]
+            out["runup_connected_maxima_m"] = sc["maxima"]
         out["runup_periods"] = st["n_periods"]
         out["runup_window_s"] = st["window"]
         out["runup_maxima_m"] = st["maxima"]
@@ -523,11 +536,14 @@ def runup_keys(spec: CaseSpec, arr: dict) -> dict:
         if out.get("runup_m") is not None:
             out["runup_ratio"] = out["runup_m"] / ref["runup_hunt_m"]
             out["runup_ratio_toe"] = out["runup_m"] / ref["runup_hunt_toe_m"]
+        if out.get("runup_connected_m") is not None:
+            out["runup_connected_ratio"] = out["runup_connected_m"] / ref["runup_hunt_m"]
     return out
 
 
 RUNUP_CSV_COLUMNS = {"runup_t": "t_s", "runup_z": "runup_m", "runup_x": "runup_x_m",
                      "runup_particle_z": "runup_particle_m", "runup_particle_x": "runup_particle_x_m",
+                     "runup_connected_z": "runup_connected_m", "runup_connected_x": "runup_connected_x_m",
                      "min_normal_distance": "min_normal_distance_m", "n_below": "particles_behind_slope"}
 """runup.csv's column for each of BeachRecord.SERIES (workflows.beach_observers.write_runup_csv)."""
 
@@ -535,7 +551,8 @@ RUNUP_CSV_COLUMNS = {"runup_t": "t_s", "runup_z": "runup_m", "runup_x": "runup_x
 def read_runup_csv(path) -> dict:
     """runup.csv (workflows.beach_observers.write_runup_csv) as the arrays of BeachRecord.arrays()."""
     a = np.genfromtxt(path, delimiter=",", names=True, ndmin=1)
-    return {k: np.asarray(a[c], dtype=np.float64) for k, c in RUNUP_CSV_COLUMNS.items()}
+    return {k: np.asarray(a[c], dtype=np.float64) for k, c in RUNUP_CSV_COLUMNS.items()
+            if c in a.dtype.names or k not in BeachRecord.ADDED}
 
 
 def beach_metrics(spec: CaseSpec, sim_or_holder, times, eta, floor: float | None = None) -> dict:

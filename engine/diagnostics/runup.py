@@ -26,6 +26,14 @@ slope):
 2. Highest particle: the highest fluid particle with nd <= band (default
    1.5 dx0) that has at least one other fluid particle within 2 dx0, so a
    lone droplet landing on the slope does not count.
+3. Connected front: phi on the same line and at the same level, scanned *up*
+   the slope from a point half the toe depth below still water (always under
+   water) to the first point where it falls below the level. It is the upper
+   edge of the water that is continuous with the sea along the slope, so a
+   cluster of a few particles left stranded higher up by an earlier uprush
+   (paper-beach at dx0 = 0.02 m: three or four particles 0.1-0.2 m above the
+   swash, sliding down at 0.2-0.5 m/s for seconds) does not count, which the
+   top-down scan of 1 counts once it holds three particles.
 
 Both are resolution-limited: at rest on a slope both sit about one dx0 below
 the still-water line (the thin edge of the wedge is thinner than a particle).
@@ -58,6 +66,8 @@ class RunupSample(NamedTuple):
     x_particle: float
     min_normal_distance: float  # smallest nd of a fluid particle over the slope (m); <0: crossed
     n_below: int  # fluid particles more than dx0/2 behind the slope surface (crossed it)
+    z_connected: float = math.nan  # run-up elevation of the front connected to the sea (m); NaN if none
+    x_connected: float = math.nan
 
 
 def slope_geometry(layout) -> SlopeGeometry:
@@ -124,7 +134,7 @@ def _runup(first, n, x, z, m, rho, kind, toe_x, toe_z, tan_beta, s_top,
         c += 1
     nan = math.nan
     if c == 0:
-        return nan, nan, nan, nan, nan, n_below
+        return nan, nan, nan, nan, nan, n_below, nan, nan
     order = np.argsort(cs[:c])
     ss = cs[:c][order]
     sn = cn[:c][order]
@@ -174,17 +184,43 @@ def _runup(first, n, x, z, m, rho, kind, toe_x, toe_z, tan_beta, s_top,
         prev = phi
         sq -= ds
 
+    # 3. connected front: the same line scanned up the slope from half the toe depth below still water,
+    #    to the first point where phi falls below the level
+    s_conn = nan
+    sq = max(0.5 * (-toe_z) / sin_b, 0.0) if sin_b > 0.0 else 0.0
+    lo = 0
+    prev = -1.0
+    while sq <= s_top:
+        while lo < c and ss[lo] < sq - rc:
+            lo += 1
+        phi = 0.0
+        b = lo
+        while b < c and ss[b] <= sq + rc:
+            phi += sv[b] * kernel_w((sq - ss[b]) ** 2 + (offset - sn[b]) ** 2, h, kernel)
+            b += 1
+        if phi < phi_level:
+            if prev >= phi_level:  # the edge lies between the last wet point and this one
+                s_conn = sq - ds + ds * (prev - phi_level) / (prev - phi)
+            break  # (prev < 0: dry at the start, no front)
+        prev = phi
+        sq += ds
+    if prev >= phi_level and s_conn != s_conn:  # wet up to the top of the slope
+        s_conn = s_top
+
     zk = toe_z + s_kern * sin_b
     xk = toe_x + s_kern * cos_b
     zp = toe_z + s_part * sin_b
     xp = toe_x + s_part * cos_b
-    return zk, xk, zp, xp, min_nd if min_nd < 1e299 else nan, n_below
+    zc = toe_z + s_conn * sin_b
+    xc = toe_x + s_conn * cos_b
+    return zk, xk, zp, xp, min_nd if min_nd < 1e299 else nan, n_below, zc, xc
 
 
 def highest_wet_point(x, z, m, rho, kind, first: int, n: int, geometry: SlopeGeometry,
                       dx0: float, h: float, kernel: int, offset: float | None = None,
                       band: float | None = None, threshold: float = 0.5) -> RunupSample:
-    """Run-up (m above still water) and its x on the slope, by kernel sum and by highest particle.
+    """Run-up (m above still water) and its x on the slope: kernel-sum front, highest particle and connected
+    front (the module doc).
 
     Particles [first, n) are read (ghosts are skipped by kind). offset: the
     scan line's distance above the slope (default 0.5 dx0); band: how close to
@@ -198,9 +234,9 @@ def highest_wet_point(x, z, m, rho, kind, first: int, n: int, geometry: SlopeGeo
     rc = support_radius(kernel, h)
     level = threshold * wall_fraction(round(offset, 12), h, kernel)
     g = geometry
-    zk, xk, zp, xp, mnd, nb = _runup(int(first), int(n), x, z, m, rho, kind, g.toe_x, g.toe_z,
-                                     g.tan_beta, g.s_top, dx0, h, rc, kernel, offset, band, level)
-    return RunupSample(float(zk), float(xk), float(zp), float(xp), float(mnd), int(nb))
+    zk, xk, zp, xp, mnd, nb, zc, xc = _runup(int(first), int(n), x, z, m, rho, kind, g.toe_x, g.toe_z,
+                                             g.tan_beta, g.s_top, dx0, h, rc, kernel, offset, band, level)
+    return RunupSample(float(zk), float(xk), float(zp), float(xp), float(mnd), int(nb), float(zc), float(xc))
 
 
 def runup_of(sim, geometry: SlopeGeometry | None = None, **kw) -> RunupSample:
