@@ -108,8 +108,9 @@ def test_a_one_layer_swash_tongue_counts_and_a_lone_droplet_does_not():
 def test_the_connected_front_leaves_out_water_stranded_above_the_swash():
     """A swash tongue one layer thick up to s_tip (from below the still-water line, where the lattice's wedge
     is thinner than a layer) and a cluster of 3 x 2 particles 0.5 m further up the slope (water an earlier
-    uprush left behind): the top-down kernel front reads the cluster, the connected front the tongue's tip.
-    On still water the two agree."""
+    uprush left behind): the top-down kernel front reads the cluster, the connected front the tongue's tip,
+    also when the tongue misses a particle (a dry stretch shorter than the support radius is bridged), and
+    not past a gap longer than that. On still water the two agree."""
     x, z = _slope_water(0.0)
     still = _wet(x, z)
     assert still.z_connected == pytest.approx(still.z_kernel, abs=0.25 * DX * SIN + 1e-9)
@@ -123,6 +124,12 @@ def test_the_connected_front_leaves_out_water_stranded_above_the_swash():
     z_tip = GEOM.toe_z + s_tip * SIN
     assert r.z_kernel > z_tip + 0.5 * SIN - 2 * DX  # the cluster, 0.5 m further up the slope
     assert r.z_connected == pytest.approx(z_tip, abs=1.5 * DX * SIN + 1e-9)
+    holed = np.abs(st - (s_tip - 0.1)) > 0.5 * DX  # one particle of the tongue missing, 0.1 m below its tip
+    r = _wet(np.concatenate([x, tx[holed], cx]), np.concatenate([z, tz[holed], cz]))
+    assert (~holed).sum() == 1 and r.z_connected == pytest.approx(z_tip, abs=1.5 * DX * SIN + 1e-9)
+    cut = np.abs(st - (s_tip - 0.1)) > 3 * DX  # six missing: dry for more than the support radius (3.6 dx0)
+    r = _wet(np.concatenate([x, tx[cut], cx]), np.concatenate([z, tz[cut], cz]))
+    assert r.z_connected < z_tip - 0.1 * SIN
     # no water at the scan's start (half the toe depth below still water): no connected front
     dry = _wet(cx, cz)
     assert math.isnan(dry.z_connected) and dry.z_kernel == pytest.approx(r.z_kernel)

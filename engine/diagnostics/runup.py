@@ -28,12 +28,14 @@ slope):
    lone droplet landing on the slope does not count.
 3. Connected front: phi on the same line and at the same level, scanned *up*
    the slope from a point half the toe depth below still water (always under
-   water) to the first point where it falls below the level. It is the upper
-   edge of the water that is continuous with the sea along the slope, so a
-   cluster of a few particles left stranded higher up by an earlier uprush
-   (paper-beach at dx0 = 0.02 m: three or four particles 0.1-0.2 m above the
-   swash, sliding down at 0.2-0.5 m/s for seconds) does not count, which the
-   top-down scan of 1 counts once it holds three particles.
+   water); the front is the upper edge of the last wet stretch before the
+   line stays dry for more than the kernel's support radius rc. It is the
+   edge of the water connected to the sea along the slope, particles within
+   each other's support counting as connected: a one-layer film with a missing
+   particle is bridged, while a cluster left stranded higher up by an earlier
+   uprush (paper-beach at dx0 = 0.02 m: three or four particles 0.1-0.2 m
+   above the swash, sliding down at 0.2-0.5 m/s for seconds) does not count,
+   which the top-down scan of 1 counts once it holds three particles.
 
 Both are resolution-limited: at rest on a slope both sit about one dx0 below
 the still-water line (the thin edge of the wedge is thinner than a particle).
@@ -184,13 +186,15 @@ def _runup(first, n, x, z, m, rho, kind, toe_x, toe_z, tan_beta, s_top,
         prev = phi
         sq -= ds
 
-    # 3. connected front: the same line scanned up the slope from half the toe depth below still water,
-    #    to the first point where phi falls below the level
+    # 3. connected front: the same line scanned up the slope from half the toe depth below still water; the
+    #    front is the upper edge of the last wet stretch before the line is dry for more than rc
     s_conn = nan
     sq = max(0.5 * (-toe_z) / sin_b, 0.0) if sin_b > 0.0 else 0.0
+    s_end = min(ss[c - 1] + rc, s_top)
     lo = 0
     prev = -1.0
-    while sq <= s_top:
+    s_wet = nan
+    while sq <= s_end:
         while lo < c and ss[lo] < sq - rc:
             lo += 1
         phi = 0.0
@@ -198,15 +202,18 @@ def _runup(first, n, x, z, m, rho, kind, toe_x, toe_z, tan_beta, s_top,
         while b < c and ss[b] <= sq + rc:
             phi += sv[b] * kernel_w((sq - ss[b]) ** 2 + (offset - sn[b]) ** 2, h, kernel)
             b += 1
-        if phi < phi_level:
-            if prev >= phi_level:  # the edge lies between the last wet point and this one
+        if phi >= phi_level:
+            s_wet = sq
+            s_conn = sq
+        else:
+            if prev < 0.0:
+                break  # dry where the scan starts: no front
+            if prev >= phi_level:  # a wet stretch ends between the last point and this one
                 s_conn = sq - ds + ds * (prev - phi_level) / (prev - phi)
-            break  # (prev < 0: dry at the start, no front)
+            if sq - s_wet > rc:
+                break
         prev = phi
         sq += ds
-    if prev >= phi_level and s_conn != s_conn:  # wet up to the top of the slope
-        s_conn = s_top
-
     zk = toe_z + s_kern * sin_b
     xk = toe_x + s_kern * cos_b
     zp = toe_z + s_part * sin_b
