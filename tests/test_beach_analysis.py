@@ -109,11 +109,11 @@ def test_the_connected_front_leaves_out_water_stranded_above_the_swash():
     """A swash tongue one layer thick up to s_tip (from below the still-water line, where the lattice's wedge
     is thinner than a layer) and a cluster of 3 x 2 particles 0.5 m further up the slope (water an earlier
     uprush left behind): the top-down kernel front reads the cluster, the connected front the tongue's tip,
-    also when the tongue misses a particle (a dry stretch shorter than the support radius is bridged), and
-    not past a gap longer than that. On still water the two agree."""
+    also when the tongue misses a particle (particles within the support radius of each other are linked),
+    and not past a gap longer than that. On still water the two agree."""
     x, z = _slope_water(0.0)
     still = _wet(x, z)
-    assert still.z_connected == pytest.approx(still.z_kernel, abs=0.25 * DX * SIN + 1e-9)
+    assert still.z_connected == pytest.approx(still.z_particle, abs=1e-9)  # the highest particle, linked
     assert still.x_connected == pytest.approx(GEOM.toe_x + (still.z_connected - GEOM.toe_z) / TAN, abs=1e-9)
     s_tip = 0.5 / SIN + 0.2
     st = np.arange(0.5 / SIN - 0.2, s_tip, DX)
@@ -123,11 +123,11 @@ def test_the_connected_front_leaves_out_water_stranded_above_the_swash():
     r = _wet(np.concatenate([x, tx, cx]), np.concatenate([z, tz, cz]))
     z_tip = GEOM.toe_z + s_tip * SIN
     assert r.z_kernel > z_tip + 0.5 * SIN - 2 * DX  # the cluster, 0.5 m further up the slope
-    assert r.z_connected == pytest.approx(z_tip, abs=1.5 * DX * SIN + 1e-9)
+    assert r.z_connected == pytest.approx(z_tip - DX * SIN, abs=1.5 * DX * SIN + 1e-9)
     holed = np.abs(st - (s_tip - 0.1)) > 0.5 * DX  # one particle of the tongue missing, 0.1 m below its tip
     r = _wet(np.concatenate([x, tx[holed], cx]), np.concatenate([z, tz[holed], cz]))
-    assert (~holed).sum() == 1 and r.z_connected == pytest.approx(z_tip, abs=1.5 * DX * SIN + 1e-9)
-    cut = np.abs(st - (s_tip - 0.1)) > 3 * DX  # six missing: dry for more than the support radius (3.6 dx0)
+    assert (~holed).sum() == 1 and r.z_connected == pytest.approx(z_tip - DX * SIN, abs=1.5 * DX * SIN + 1e-9)
+    cut = np.abs(st - (s_tip - 0.1)) > 3 * DX  # seven missing: a gap of 8 dx0, past the support radius (3.6 dx0)
     r = _wet(np.concatenate([x, tx[cut], cx]), np.concatenate([z, tz[cut], cz]))
     assert r.z_connected < z_tip - 0.1 * SIN
     # no water at the scan's start (half the toe depth below still water): no connected front

@@ -26,18 +26,18 @@ slope):
 2. Highest particle: the highest fluid particle with nd <= band (default
    1.5 dx0) that has at least one other fluid particle within 2 dx0, so a
    lone droplet landing on the slope does not count.
-3. Connected front: phi on the same line and at the same level, scanned *up*
-   the slope from a point half the toe depth below still water (always under
-   water); the front is the upper edge of the last wet stretch before the
-   line stays dry for more than the kernel's support radius rc. It is the
-   edge of the water connected to the sea along the slope, particles within
-   each other's support counting as connected: a one-layer film with a missing
-   particle is bridged, while a cluster left stranded higher up by an earlier
-   uprush (paper-beach at dx0 = 0.02 m: three or four particles 0.1-0.2 m
-   above the swash, sliding down at 0.2-0.5 m/s for seconds) does not count,
-   which the top-down scan of 1 counts once it holds three particles.
+3. Connected front: the highest fluid particle within the band that is
+   linked to the sea by a chain of fluid particles, each within the kernel's
+   support radius rc of the next (particles that interact), the chain starting
+   under water half the toe depth below still water. It is the edge of the
+   water continuous with the sea, read at particle resolution: a swash tongue
+   thinner than a layer, whose particles lie one to three dx0 apart and which
+   the kernel level of 1 reads as dry, counts; a cluster left stranded higher
+   up by an earlier uprush (paper-beach at dx0 = 0.02 m: three or four
+   particles 0.1-0.2 m above the swash, sliding down at 0.2-0.5 m/s for
+   seconds), which the top-down scan of 1 counts, does not.
 
-Both are resolution-limited: at rest on a slope both sit about one dx0 below
+All are resolution-limited: at rest on a slope they sit about one dx0 below
 the still-water line (the thin edge of the wedge is thinner than a particle).
 """
 
@@ -99,6 +99,14 @@ def _wall_fraction(offset, h, kernel, rc, nq):
 def wall_fraction(offset: float, h: float, kernel: int) -> float:
     """Kernel fluid fraction at `offset` (m) above a plane wall, fluid everywhere above it."""
     return float(_wall_fraction(offset, h, kernel, support_radius(kernel, h), 256))
+
+
+@njit(cache=True)
+def _root(parent, a):
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
 
 
 @njit(cache=True)
@@ -186,34 +194,34 @@ def _runup(first, n, x, z, m, rho, kind, toe_x, toe_z, tan_beta, s_top,
         prev = phi
         sq -= ds
 
-    # 3. connected front: the same line scanned up the slope from half the toe depth below still water; the
-    #    front is the upper edge of the last wet stretch before the line is dry for more than rc
+    # 3. connected front: the highest fluid particle within the band that is linked to the sea by a chain of
+    #    fluid particles each within rc of the next (union-find over the candidates, which are sorted by s)
     s_conn = nan
-    sq = max(0.5 * (-toe_z) / sin_b, 0.0) if sin_b > 0.0 else 0.0
-    s_end = min(ss[c - 1] + rc, s_top)
-    lo = 0
-    prev = -1.0
-    s_wet = nan
-    while sq <= s_end:
-        while lo < c and ss[lo] < sq - rc:
-            lo += 1
-        phi = 0.0
-        b = lo
-        while b < c and ss[b] <= sq + rc:
-            phi += sv[b] * kernel_w((sq - ss[b]) ** 2 + (offset - sn[b]) ** 2, h, kernel)
+    parent = np.arange(c)
+    for a in range(c):
+        if not sf[a]:
+            continue
+        b = a + 1
+        while b < c and ss[b] - ss[a] <= rc:
+            if sf[b] and (ss[b] - ss[a]) ** 2 + (sn[b] - sn[a]) ** 2 <= rc * rc:
+                ra = _root(parent, a)
+                rb = _root(parent, b)
+                if ra != rb:
+                    parent[max(ra, rb)] = min(ra, rb)
             b += 1
-        if phi >= phi_level:
-            s_wet = sq
-            s_conn = sq
-        else:
-            if prev < 0.0:
-                break  # dry where the scan starts: no front
-            if prev >= phi_level:  # a wet stretch ends between the last point and this one
-                s_conn = sq - ds + ds * (prev - phi_level) / (prev - phi)
-            if sq - s_wet > rc:
+    s_sea = max(0.5 * (-toe_z) / sin_b, 0.0) if sin_b > 0.0 else 0.0  # half the toe depth under still water
+    a0 = -1
+    for a in range(c):
+        if sf[a] and ss[a] >= s_sea:
+            a0 = a
+            break
+    if a0 >= 0 and ss[a0] - s_sea <= rc:  # water where the sea should be
+        r0 = _root(parent, a0)
+        for a in range(c - 1, a0 - 1, -1):
+            if sf[a] and sn[a] <= band and ss[a] <= s_top and _root(parent, a) == r0:
+                s_conn = ss[a]
                 break
-        prev = phi
-        sq += ds
+
     zk = toe_z + s_kern * sin_b
     xk = toe_x + s_kern * cos_b
     zp = toe_z + s_part * sin_b
