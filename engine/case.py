@@ -155,14 +155,15 @@ class NumericsSpec(_Strict):
     ghost_tension: bool = True
     # a ghost whose mirror point has a sparse fluid neighbourhood, a Shepard sum s = sum_j W_j V_j below this
     # (about 1 in the bulk, 0.5 at a flat free surface), takes the mirror's pressure scaled by s / this value;
-    # 0 (default) is the method (method.md section 3). At dx0 = 0.01 m a swash droplet of five particles on
+    # 0 is the method (method.md section 3). At dx0 = 0.01 m a swash droplet of five particles on
     # paper-beach's slope (2-6 fluid and 15-21 ghost neighbours) rang at +-150 kPa: its ghosts, fitted to
     # the droplet alone, copied its pressure, pulled it into the slope in tension and pushed it off
     # compressed, until it passed 1.3 rho0 (36.4887 s); a smaller step after the first excursion did not
-    # stop it, 0.5 did to 38.6 s (docs/beach.md, session 17), and 0.2 too (session 18); but at 0.02 m over
-    # 20 s it lowered the run-up from 0.83 to 0.71 x Hunt (0.2: 0.73 x), against the same engine without it
-    # (session 18), so it stays off
-    ghost_dry_taper: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.0
+    # stop it, 0.5 did to 38.6 s (docs/beach.md, session 17), and 0.2 too (session 18). At 0.02 m over 40 s
+    # the method diverged the same way at 33.53 s, and 0.5, from t = 0 or from the 32 s state, did not; with
+    # it the run-up was 0.95 x Hunt over 15 periods (session 19). null (default): 0.5 on `scene: beach`,
+    # 0 elsewhere (under water and at a flat free surface the two are the same)
+    ghost_dry_taper: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = None
 
 
 def _check_name(v: str) -> str:

@@ -37,6 +37,8 @@ PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "p", "m", "kind", "x_ref", "z_ref"
 # Verlet skin of the neighbour lists, in h: lists hold pairs within rc + skin and are
 # rebuilt when some particle has moved more than skin/2 since the last build.
 SKIN_OVER_H = 0.15
+# numerics.ghost_dry_taper where the case leaves it null on a beach (engine/case.py says why)
+BEACH_DRY_TAPER = 0.5
 
 
 class Particles:
@@ -181,7 +183,9 @@ class Simulation:
         self.c0, self.rho0, self.gravity = sc.c0, sc.rho0, sc.gravity
         self.alpha, self.delta, self.cfl = num.alpha, num.delta, num.cfl
         # the ghosts' options (numerics.ghost_tension, numerics.ghost_dry_taper), read once like the rest
-        self.ghost_tension, self.ghost_dry_taper = num.ghost_tension, num.ghost_dry_taper
+        self.ghost_tension = num.ghost_tension
+        self.ghost_dry_taper = ((BEACH_DRY_TAPER if spec.scene == "beach" else 0.0) if num.ghost_dry_taper is None
+                                else float(num.ghost_dry_taper))
         self.dt_fixed = num.dt
         self.no_penetration = (spec.scene == "beach") if num.no_penetration is None else num.no_penetration
         self.no_slip = (spec.scene == "beach") if num.wall_slip is None else num.wall_slip == "no_slip"
@@ -580,6 +584,7 @@ class Simulation:
             timings=dict(self.timings),
             extra={**(self.boundary.report() if self.boundary is not None else {}),
                    "wall_slip": "no_slip" if self.no_slip else "free_slip",
+                   "ghost_dry_taper": self.ghost_dry_taper,
                    **({"wall_corrections": self.wall_corrections} if self.no_penetration else {}),
                    **({"particles_lost": self.particles_lost} if self.lost_allowed else {}),
                    "density_excursions": self.density_excursion_report()},
