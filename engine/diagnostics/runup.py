@@ -31,8 +31,8 @@ slope):
    support radius rc of the next (particles that interact), the chain starting
    under water half the toe depth below still water. It is the edge of the
    water continuous with the sea, read at particle resolution: a swash tongue
-   thinner than a layer, whose particles lie one to three dx0 apart and which
-   the kernel level of 1 reads as dry, counts; a cluster left stranded higher
+   thinner than a layer, whose particles lie one to three dx0 apart (below the
+   kernel level of 1 where they are sparse), counts; a cluster left stranded higher
    up by an earlier uprush (paper-beach at dx0 = 0.02 m: three or four
    particles 0.1-0.2 m above the swash, sliding down at 0.2-0.5 m/s for
    seconds), which the top-down scan of 1 counts, does not.
