@@ -37,8 +37,9 @@ PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "p", "m", "kind", "x_ref", "z_ref"
 # Verlet skin of the neighbour lists, in h: lists hold pairs within rc + skin and are
 # rebuilt when some particle has moved more than skin/2 since the last build.
 SKIN_OVER_H = 0.15
-# numerics.ghost_dry_taper where the case leaves it null on a beach (engine/case.py says why)
-BEACH_DRY_TAPER = 0.5
+# what a null gives these numerics fields on `scene: beach` (elsewhere: free slip, no correction, no taper;
+# engine/case.py says why), so that a beach's still-water companion can take the beach's values
+BEACH_NULL_DEFAULTS = {"no_penetration": True, "wall_slip": "no_slip", "ghost_dry_taper": 0.5}
 
 
 class Particles:
@@ -183,12 +184,13 @@ class Simulation:
         self.c0, self.rho0, self.gravity = sc.c0, sc.rho0, sc.gravity
         self.alpha, self.delta, self.cfl = num.alpha, num.delta, num.cfl
         # the ghosts' options (numerics.ghost_tension, numerics.ghost_dry_taper), read once like the rest
+        beach = spec.scene == "beach"
         self.ghost_tension = num.ghost_tension
-        self.ghost_dry_taper = ((BEACH_DRY_TAPER if spec.scene == "beach" else 0.0) if num.ghost_dry_taper is None
-                                else float(num.ghost_dry_taper))
+        self.ghost_dry_taper = float((BEACH_NULL_DEFAULTS["ghost_dry_taper"] if beach else 0.0)
+                                     if num.ghost_dry_taper is None else num.ghost_dry_taper)
         self.dt_fixed = num.dt
-        self.no_penetration = (spec.scene == "beach") if num.no_penetration is None else num.no_penetration
-        self.no_slip = (spec.scene == "beach") if num.wall_slip is None else num.wall_slip == "no_slip"
+        self.no_penetration = beach if num.no_penetration is None else num.no_penetration
+        self.no_slip = beach if num.wall_slip is None else num.wall_slip == "no_slip"
         # the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts); ghosts never move
         self.visc_ug = np.zeros(max(sc.ng, 1))
         self.visc_wg = np.zeros(max(sc.ng, 1))

@@ -351,6 +351,13 @@ def test_noise_band_is_a_wavelength_centred_on_r1_edge():
     assert 0.5 * (lo + hi) == pytest.approx(lay.fluid_x0)
     still = still_water_companion(spec)
     assert still.scene == "still_water" and layout(still).toe_x == pytest.approx(lay.toe_x)
+    # the beach's wall model, which nulls would resolve otherwise on a still-water scene
+    from engine.simulation import Simulation
+    b, c = Simulation(spec), Simulation(still)
+    assert (c.no_slip, c.no_penetration, c.ghost_dry_taper) == (b.no_slip, b.no_penetration, b.ghost_dry_taper)
+    assert (b.no_slip, b.no_penetration, b.ghost_dry_taper) == (True, True, 0.5)
+    assert still_water_companion(builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.wall_slip": "free_slip",
+                                                              "numerics.ghost_dry_taper": 0})).numerics.wall_slip == "free_slip"
     slo, shi = noise_band(still)
     assert shi - slo == pytest.approx(lay.wavelength) and 0 < slo and shi < lay.toe_x
 

@@ -46,6 +46,7 @@ import numpy as np
 from engine.case import CaseSpec, layout
 from engine.diagnostics.snapshot import Snapshot
 from engine.kernels.forces import FLUID
+from engine.simulation import BEACH_NULL_DEFAULTS
 from engine.waves.stokes import G, eta_array, group_velocity, wavelength, wavenumber
 from validation import metrics
 
@@ -458,9 +459,14 @@ def noise_times(spec: CaseSpec) -> list[float]:
 def still_water_companion(spec: CaseSpec, duration: float | None = None) -> CaseSpec:
     """The floor's case: a closed still-water tank with the beach's depth, slope, dx, numerics and
     toe position (the wall stands where the open boundary was), carrying the beach's wave only for
-    the noise band's width and the scale rho0 g H. Default duration: four wave periods."""
+    the noise band's width and the scale rho0 g H. Default duration: four wave periods.
+
+    The numerics fields that a null resolves by scene (no-slip slope, no-penetration rule, dry-ghost taper on
+    a beach) are written out with the beach's values, so the still-water scene runs the beach's wall model."""
     lay = layout(spec)
     data = spec.model_dump(mode="json")
+    if spec.scene == "beach":
+        data["numerics"].update({k: v for k, v in BEACH_NULL_DEFAULTS.items() if data["numerics"].get(k) is None})
     data.update({
         "name": f"{spec.name}-still"[:64],
         "scene": "still_water",
