@@ -42,6 +42,12 @@ SKIN_OVER_H = 0.15
 BEACH_NULL_DEFAULTS = {"no_penetration": True, "wall_slip": "no_slip", "ghost_dry_taper": 0.5}
 
 
+def _by_scene(num, key: str, beach: bool, elsewhere):
+    """numerics.<key> as the case gives it, or where it is null the beach's value or `elsewhere`'s."""
+    v = getattr(num, key)
+    return (BEACH_NULL_DEFAULTS[key] if beach else elsewhere) if v is None else v
+
+
 class Particles:
     """Structure of arrays with spare capacity: ghosts in [0, ng), the rest in [ng, n)."""
 
@@ -186,11 +192,10 @@ class Simulation:
         # the ghosts' options (numerics.ghost_tension, numerics.ghost_dry_taper), read once like the rest
         beach = spec.scene == "beach"
         self.ghost_tension = num.ghost_tension
-        self.ghost_dry_taper = float((BEACH_NULL_DEFAULTS["ghost_dry_taper"] if beach else 0.0)
-                                     if num.ghost_dry_taper is None else num.ghost_dry_taper)
+        self.ghost_dry_taper = float(_by_scene(num, "ghost_dry_taper", beach, 0.0))
         self.dt_fixed = num.dt
-        self.no_penetration = beach if num.no_penetration is None else num.no_penetration
-        self.no_slip = beach if num.wall_slip is None else num.wall_slip == "no_slip"
+        self.no_penetration = bool(_by_scene(num, "no_penetration", beach, False))
+        self.no_slip = _by_scene(num, "wall_slip", beach, "free_slip") == "no_slip"
         # the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts); ghosts never move
         self.visc_ug = np.zeros(max(sc.ng, 1))
         self.visc_wg = np.zeros(max(sc.ng, 1))
