@@ -110,7 +110,7 @@ def test_the_connected_front_leaves_out_water_stranded_above_the_swash():
     is thinner than a layer) and a cluster of 3 x 2 particles 0.5 m further up the slope (water an earlier
     uprush left behind): the top-down kernel front reads the cluster, the connected front the tongue's tip,
     also when the tongue misses a particle (particles within the support radius of each other are linked),
-    and not past a gap longer than that. On still water the two agree."""
+    and not past a gap longer than that. On still water it is the highest particle."""
     x, z = _slope_water(0.0)
     still = _wet(x, z)
     assert still.z_connected == pytest.approx(still.z_particle, abs=1e-9)  # the highest particle, linked

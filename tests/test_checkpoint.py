@@ -435,8 +435,9 @@ def test_a_run_restarts_with_another_time_step_and_says_so(tmp_path):
 
 def test_a_completed_run_that_kept_its_end_state_goes_on_to_a_longer_duration(tmp_path):
     """run_case(keep_final=True) keeps a completed run's end state as final.npz; run_case of the same case with
-    a longer duration and restart_from=<that directory> goes on from it, and its gauges are those of the
-    uninterrupted longer run bit for bit (the short run ends on a sample time)."""
+    a longer duration and restart_from=<that directory> goes on from it, taking the steps of the uninterrupted
+    longer run, whose gauges it gives to round-off (the short run's end time is the duration itself, the longer
+    run's a sum of steps that differs from it in the last bit)."""
     short = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.6})
     long_ = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 1.2})
     out = tmp_path / "run"

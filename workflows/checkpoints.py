@@ -132,6 +132,14 @@ def attach(sim, directory: str | os.PathLike, every_s: float) -> CheckpointWrite
     return writer
 
 
+def write_final(sim, directory: str | os.PathLike) -> Path:
+    """The end state of a completed run, to <directory>/final.npz (atomically, as a checkpoint); its path."""
+    path = final_path(directory)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_checkpoint(path, state_dict(sim))
+    return path
+
+
 class RestartError(ValueError):
     """A checkpoint asked for by name (`restart`) that cannot be read or does not fit the case."""
 

@@ -14,7 +14,6 @@ import numpy as np
 
 import engine
 from engine.case import CaseSpec, case_warnings, resolve_case
-from engine.checkpoint import state_dict
 from engine.simulation import Simulation
 from validation.analysis import analyse, reference_series, reflection_gauges
 from workflows import checkpoints
@@ -125,11 +124,7 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
 
         metrics.update(beach_metrics(spec, beach_rec, res.times, res.eta))
         metrics["snapshot_files"] = [str(Path(f).relative_to(out)) for f in write_beach_outputs(beach_rec, spec, out)]
-    final = None
-    if keep_final and res.status == "completed":
-        final = checkpoints.final_path(ckpt_dir)
-        ckpt_dir.mkdir(parents=True, exist_ok=True)
-        checkpoints.write_checkpoint(final, state_dict(sim))
+    final = checkpoints.write_final(sim, ckpt_dir) if keep_final and res.status == "completed" else None
     eta_ref = reference_series(spec, res.times)
     summary = {
         "case": spec.name,
