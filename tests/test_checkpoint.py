@@ -462,6 +462,32 @@ def test_a_completed_run_that_kept_its_end_state_goes_on_to_a_longer_duration(tm
             assert np.allclose(a[name].values, b[name].values, equal_nan=True, **TOL), name
 
 
+def test_an_end_state_that_cannot_be_written_loses_none_of_the_run(tmp_path, monkeypatch, capsys):
+    """When final.npz cannot be written (here a full disk, simulated), the completed run's files are written all
+    the same, the summary says why the end state is missing, the last periodic checkpoint is kept (so the run can
+    still be lengthened from it), and run_long exits 1 with one line on stderr."""
+    from validation import run_long
+
+    def full_disk(sim, directory):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(checkpoints, "write_final", full_disk)
+    out = tmp_path / "run"
+    rc = run_long.main(["still-water", "--set", "resolution.dx=0.05", "--set", "duration=0.6", "--out", str(out),
+                        "--checkpoint-every", "0.2", "--keep-final"])
+    assert rc == 1
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "--keep-final" in err[0] and "No space left" in err[0], err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["t_end"] == pytest.approx(0.6)
+    assert "final" not in summary["checkpoints"]
+    assert "No space left" in summary["checkpoints"]["final_error"]
+    assert (out / "gauges.nc").is_file() and (out / "case.yaml").is_file()
+    kept = checkpoints.read_checkpoint(checkpoints.checkpoint_path(out))
+    assert 0.3 < float(kept["t"]) < 0.6
+    assert not checkpoints.final_path(out).exists()
+
+
 def test_run_long_refuses_a_restart_that_does_not_fit_with_exit_2(tmp_path):
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
     proc = subprocess.run([sys.executable, "-m", "validation.run_long", "still-water", "--set", "resolution.dx=0.05",

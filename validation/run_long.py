@@ -7,7 +7,7 @@ The particle state is written to OUT/checkpoint.npz every so many simulated seco
 running the same command again resumes from it (same case, engine version and Numba thread count
 give the same gauges as an uninterrupted run). Prints the summary's headline figures as JSON.
 
-    python -m validation.run_long paper-beach --set resolution.dx=0.01 --set numerics.dt=null \
+    python -m validation.run_long paper-beach --set resolution.dx=0.01 --set numerics.dt=null \\
         --out runs/beach01_cfl --restart-from runs/beach01/checkpoint.npz
 
 --restart-from starts from a checkpoint of the same case with another time stepping or duration (a run whose
@@ -18,7 +18,7 @@ A checkpoint that differs in anything else is refused (exit 2).
 --keep-final keeps the end state of a completed run as OUT/final.npz, so that the run can be lengthened later
 without starting again from t = 0 (a 20 s run taken on to 40 s):
 
-    python -m validation.run_long paper-beach --set resolution.dx=0.02 --set numerics.dt=null \
+    python -m validation.run_long paper-beach --set resolution.dx=0.02 --set numerics.dt=null \\
         --set duration=40 --out runs/beach02 --restart-from runs/beach02 --keep-final
 """
 
@@ -60,6 +60,11 @@ def main(argv=None) -> int:
         print(f"run_long: --restart-from: {e}", file=sys.stderr)
         return 2
     print(json.dumps({k: s.get(k) for k in KEYS}))
+    final_error = (s.get("checkpoints") or {}).get("final_error")
+    if final_error:
+        print(f"run_long: --keep-final: the end state was not kept ({final_error}); the run's files are written",
+              file=sys.stderr)
+        return 1
     return 0
 
 

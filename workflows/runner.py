@@ -89,7 +89,9 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     keep_final: a completed run also writes its end state to <checkpoint_dir>/final.npz (named in
     summary["checkpoints"]["final"]), so that a later run_case of the same case with a longer duration and
     restart_from=<that directory> goes on from it instead of from t = 0; ValueError when the run cannot be
-    checkpointed (an observer keeps data outside a record).
+    checkpointed (an observer keeps data outside a record). When final.npz cannot be written (a full disk),
+    the run's files are written all the same, the reason is summary["checkpoints"]["final_error"], and the
+    last periodic checkpoint is kept.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -124,7 +126,12 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
 
         metrics.update(beach_metrics(spec, beach_rec, res.times, res.eta))
         metrics["snapshot_files"] = [str(Path(f).relative_to(out)) for f in write_beach_outputs(beach_rec, spec, out)]
-    final = checkpoints.write_final(sim, ckpt_dir) if keep_final and res.status == "completed" else None
+    final, final_error = None, None
+    if keep_final and res.status == "completed":
+        try:
+            final = checkpoints.write_final(sim, ckpt_dir)
+        except OSError as e:  # the run's own files still get written, and the checkpoint is kept
+            final_error = f"{checkpoints.final_path(ckpt_dir)}: {e.strerror or e}"
     eta_ref = reference_series(spec, res.times)
     summary = {
         "case": spec.name,
@@ -150,8 +157,10 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         "boundary": {k: v for k, v in res.extra.items() if k != "density_excursions"},
         **({"checkpoints": {**(ckpt.report() if ckpt else {}), "resumed_from_t": resumed_from,
                             **({"restarts": sim.restarts} if sim.restarts else {}),
-                            **({"final": str(final)} if final is not None else {})}}
-           if ckpt is not None or resumed_from is not None or sim.restarts or final is not None else {}),
+                            **({"final": str(final)} if final is not None else {}),
+                            **({"final_error": final_error} if final_error is not None else {})}}
+           if ckpt is not None or resumed_from is not None or sim.restarts or final is not None
+           or final_error is not None else {}),
         "started_at": started.isoformat(),
         "versions": versions(),
     }
@@ -161,6 +170,7 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     write_netcdf_atomic(ds, out / "gauges.nc")
     write_atomic_bytes(out / "case.yaml", to_yaml(spec).encode())
     write_atomic_bytes(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
-    if (ckpt is not None or resumed_from is not None or sim.restarts) and res.status == "completed":
+    if (ckpt is not None or resumed_from is not None or sim.restarts) and res.status == "completed" \
+            and final_error is None:
         checkpoints.remove_checkpoint(ckpt_dir)
     return summary
