@@ -535,3 +535,25 @@ def test_density_excursions_travel_in_the_checkpoint(tmp_path):
     assert fresh.density_excursions == sim.density_excursions
     assert fresh._excursion == sim._excursion
     assert fresh.density_excursion_report()["open"]["rho_max"] == 1.21
+
+
+def test_run_long_progress_lines_give_the_pace_and_the_time_left(monkeypatch):
+    """--progress S: one line per S seconds of wall time, with the pace measured since the last line."""
+    import io
+
+    from validation import run_long
+
+    clock = iter([0.0, 5.0, 10.0, 20.0])
+    monkeypatch.setattr(run_long.time, "perf_counter", lambda: next(clock))
+    buf = io.StringIO()
+    report = run_long.progress_printer(10.0, file=buf)
+    info = dict(duration=40.0, particles=50_000)
+    report({**info, "t": 1.0, "steps": 100})    # wall 0: the reference
+    report({**info, "t": 1.5, "steps": 150})    # wall 5: too soon
+    report({**info, "t": 2.0, "steps": 200})    # wall 10: 0.1 s a second, 10 steps/s
+    report({**info, "t": 3.0, "steps": 400})    # wall 20: 0.1 s a second, 20 steps/s
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == 2
+    assert "t = 2.000 of 40 s" in lines[0] and "0.50 M particle-steps/s" in lines[0]
+    assert "6.3 min left" in lines[0]           # 38 s at 0.1 s per second of wall
+    assert "1.00 M particle-steps/s" in lines[1] and "6.2 min left" in lines[1]

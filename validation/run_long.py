@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 
 from workflows.checkpoints import RestartError
 from workflows.runner import run_case
@@ -34,6 +35,29 @@ from workflows.specs import parse_sets, resolve
 
 KEYS = ("status", "reason_code", "reason", "t_end", "wall_time_s", "mae_a", "mae_p", "reflection_coefficient",
         "wave_height_m", "water_level_drift_m", "mass_change_rel", "particles", "particle_steps_per_s")
+
+
+def progress_printer(every_s: float, file=None):
+    """A `run_case` progress callback that prints one line every every_s seconds of wall time."""
+    last = {}
+
+    def report(info: dict) -> None:
+        now = time.perf_counter()
+        if not last:
+            last.update(wall=now, t=info["t"], steps=info["steps"], printed=now)
+            return
+        if now - last["printed"] < every_s:
+            return
+        wall = now - last["wall"]
+        sim_rate = (info["t"] - last["t"]) / wall if wall > 0 else 0.0
+        left = (info["duration"] - info["t"]) / sim_rate if sim_rate > 0 else float("inf")
+        steps_s = (info["steps"] - last["steps"]) / wall if wall > 0 else 0.0
+        print(f"run_long: t = {info['t']:.3f} of {info['duration']:g} s, {info['steps']} steps, "
+              f"{info['particles']} particles, {steps_s * info['particles'] / 1e6:.2f} M particle-steps/s, "
+              f"{left / 60:.1f} min left", file=file or sys.stderr, flush=True)
+        last.update(wall=now, t=info["t"], steps=info["steps"], printed=now)
+
+    return report
 
 
 def main(argv=None) -> int:
@@ -51,11 +75,15 @@ def main(argv=None) -> int:
     ap.add_argument("--keep-final", action="store_true",
                     help="keep the end state of a completed run as OUT/final.npz, to lengthen it later with "
                          "--set duration=... --restart-from OUT")
+    ap.add_argument("--progress", type=float, metavar="S",
+                    help="print a line to stderr every S seconds of wall time: simulated time, steps, "
+                         "particle-steps/s and the time left at that pace")
     args = ap.parse_args(argv)
     spec = resolve(args.case, parse_sets(args.set))
     try:
         s = run_case(spec, args.out, checkpoint_every_s=args.checkpoint_every, snapshots=args.snapshots,
-                     restart_from=args.restart_from, keep_final=args.keep_final)
+                     restart_from=args.restart_from, keep_final=args.keep_final,
+                     progress=progress_printer(args.progress) if args.progress else None)
     except RestartError as e:
         print(f"run_long: --restart-from: {e}", file=sys.stderr)
         return 2
