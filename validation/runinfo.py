@@ -158,6 +158,7 @@ def mass_regions(spec: CaseSpec, particles: dict) -> dict:
 
 
 BEACH_KEYS = ("runup_m", "runup_ratio", "runup_raw_m", "runup_periods", "runup_window_s", "runup_maxima_m",
+              "runup_connected_m", "runup_connected_ratio", "runup_connected_maxima_m", "runup_particle_m",
               "runup_hunt_m", "runup_m_reason", "wave_height_G1_m", "shoaling_G1_m", "wave_height_G1_ratio",
               "mean_level_G1_m", "setdown_G1_m", "wave_height_G2_m", "mean_level_G2_m", "setdown_G2_m",
               "water_level_drift_net_m", "reflection_coefficient", "incident_height_m", "incident_height_ratio",
