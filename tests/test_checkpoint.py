@@ -482,6 +482,7 @@ def test_an_end_state_that_cannot_be_written_loses_none_of_the_run(tmp_path, mon
     assert summary["status"] == "completed" and summary["t_end"] == pytest.approx(0.6)
     assert "final" not in summary["checkpoints"]
     assert "No space left" in summary["checkpoints"]["final_error"]
+    assert str(checkpoints.final_path(out)) in summary["checkpoints"]["final_error"]
     assert (out / "gauges.nc").is_file() and (out / "case.yaml").is_file()
     kept = checkpoints.read_checkpoint(checkpoints.checkpoint_path(out))
     assert 0.3 < float(kept["t"]) < 0.6

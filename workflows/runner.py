@@ -131,7 +131,8 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
         try:
             final = checkpoints.write_final(sim, ckpt_dir)
         except OSError as e:  # the run's own files still get written, and the checkpoint is kept
-            final_error = f"{checkpoints.final_path(ckpt_dir)}: {e.strerror or e}"
+            msg, where = str(e.strerror or e), str(checkpoints.final_path(ckpt_dir))
+            final_error = msg if where in msg else f"{where}: {msg}"
     eta_ref = reference_series(spec, res.times)
     summary = {
         "case": spec.name,
