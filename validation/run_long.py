@@ -39,23 +39,22 @@ KEYS = ("status", "reason_code", "reason", "t_end", "wall_time_s", "mae_a", "mae
 
 def progress_printer(every_s: float, file=None):
     """A `run_case` progress callback that prints one line every every_s seconds of wall time."""
-    last = {}
+    last = None  # (wall, t, steps) at the last line, or at the first call
 
     def report(info: dict) -> None:
+        nonlocal last
         now = time.perf_counter()
-        if not last:
-            last.update(wall=now, t=info["t"], steps=info["steps"], printed=now)
+        if last is not None and now - last[0] < every_s:
             return
-        if now - last["printed"] < every_s:
-            return
-        wall = now - last["wall"]
-        sim_rate = (info["t"] - last["t"]) / wall if wall > 0 else 0.0
-        left = (info["duration"] - info["t"]) / sim_rate if sim_rate > 0 else float("inf")
-        steps_s = (info["steps"] - last["steps"]) / wall if wall > 0 else 0.0
-        print(f"run_long: t = {info['t']:.3f} of {info['duration']:g} s, {info['steps']} steps, "
-              f"{info['particles']} particles, {steps_s * info['particles'] / 1e6:.2f} M particle-steps/s, "
-              f"{left / 60:.1f} min left", file=file or sys.stderr, flush=True)
-        last.update(wall=now, t=info["t"], steps=info["steps"], printed=now)
+        if last is not None:
+            wall = now - last[0]
+            sim_rate = (info["t"] - last[1]) / wall if wall > 0 else 0.0
+            left = (info["duration"] - info["t"]) / sim_rate if sim_rate > 0 else float("inf")
+            steps_s = (info["steps"] - last[2]) / wall if wall > 0 else 0.0
+            print(f"run_long: t = {info['t']:.3f} of {info['duration']:g} s, {info['steps']} steps, "
+                  f"{info['particles']} particles, {steps_s * info['particles'] / 1e6:.2f} M particle-steps/s, "
+                  f"{left / 60:.1f} min left", file=file or sys.stderr, flush=True)
+        last = (now, info["t"], info["steps"])
 
     return report
 

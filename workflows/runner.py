@@ -160,8 +160,7 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
                             **({"restarts": sim.restarts} if sim.restarts else {}),
                             **({"final": str(final)} if final is not None else {}),
                             **({"final_error": final_error} if final_error is not None else {})}}
-           if ckpt is not None or resumed_from is not None or sim.restarts or final is not None
-           or final_error is not None else {}),
+           if ckpt is not None or resumed_from is not None or sim.restarts or final or final_error else {}),
         "started_at": started.isoformat(),
         "versions": versions(),
     }
