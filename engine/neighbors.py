@@ -11,6 +11,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from engine.kernels.index import uid
+
 
 class CellGrid:
     """A fixed uniform grid of square cells (cell size >= the search radius)."""
@@ -84,7 +86,7 @@ def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_s
                 if c < c_low:
                     continue
                 for k in range(cell_start[c], cell_start[c + 1]):
-                    j = sorted_idx[k]
+                    j = uid(sorted_idx[k])
                     if kind[j] == skip_kind or (keep_kind >= 0 and kind[j] != keep_kind):
                         continue
                     if exclude_self and j == q:

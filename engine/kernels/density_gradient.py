@@ -29,6 +29,7 @@ are regular, the branch was cheaper (5.1 against 5.4 ms): the runs' state is the
 
 from numba import njit, prange
 
+from engine.kernels.index import uid
 from engine.kernels.smoothing import kernel_f_row
 
 # Where the correction matrix is ill-conditioned (free surface, a handful of
@@ -72,7 +73,7 @@ def _gradient_pairs(first, n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, ker
             o = pair_off[i]
             f_row = pair_f[o:o + cnt]
             for k in range(cnt):
-                j = nbr[i, k]
+                j = uid(nbr[i, k])
                 dx = xi - x[j]
                 dz = zi - z[j]
                 f_row[k] = dx * dx + dz * dz
@@ -82,14 +83,14 @@ def _gradient_pairs(first, n, bounds, x, z, rho, vol, nbr, nnb, pair_off, h, ker
                 # computed; the force pass gives a ghost its partner's)
                 for k in range(cnt):
                     f = f_row[k]
-                    j = nbr[i, k]
+                    j = uid(nbr[i, k])
                     dx = xi - x[j]
                     dz = zi - z[j]
                     _add_to_j(b, j, f * vi, dx, dz, rho[j] - rhoi)
                 continue
             for k in range(cnt):
                 f = f_row[k]
-                j = nbr[i, k]
+                j = uid(nbr[i, k])
                 dx = xi - x[j]
                 dz = zi - z[j]
                 qxx = dx * dx

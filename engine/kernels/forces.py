@@ -12,6 +12,8 @@ extrapolated hydrostatically, so the linear part cancels as it should.
 
 from numba import njit, prange
 
+from engine.kernels.index import uid
+
 FLUID = 0
 WALL = 1
 OPEN = 2
@@ -22,7 +24,7 @@ N_RATE_COMPONENTS = 3  # rho (du/dt - g) in x, z; drho/dt
 @njit(cache=True, inline="always")
 def _pair(k, o, i, xi, zi, ui, wi, pi, x, z, u, w, p, nbr, pair_f):
     """Pair k of row i (its flat cache starting at o): F, j, r_ij, |r_ij|^2, (u_i - u_j).r_ij and P_i + P_j."""
-    j = nbr[i, k]
+    j = uid(nbr[i, k])
     dx = xi - x[j]
     dz = zi - z[j]
     return pair_f[o + k], j, dx, dz, dx * dx + dz * dz, (ui - u[j]) * dx + (wi - w[j]) * dz, pi + p[j]

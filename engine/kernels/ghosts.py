@@ -14,6 +14,7 @@ of ghosts.
 import numpy as np
 from numba import njit, prange
 
+from engine.kernels.index import uid
 from engine.kernels.mls import _LINEAR_DET_MIN, _MIN_SUPPORT
 from engine.kernels.smoothing import kernel_w_row
 
@@ -54,7 +55,7 @@ def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m
     z0 = zm[g]
     cnt = mnnb[g]
     for k in range(cnt):
-        j = mnbr[g, k]
+        j = uid(mnbr[g, k])
         ddx = x[j] - x0
         ddz = z[j] - z0
         w_row[k] = ddx * ddx + ddz * ddz
@@ -62,7 +63,7 @@ def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m
     for k in range(cnt):
         if w_row[k] == 0.0:
             continue
-        j = mnbr[g, k]
+        j = uid(mnbr[g, k])
         ddx = x[j] - x0
         ddz = z[j] - z0
         wv = w_row[k] * m[j] / rho[j]
