@@ -12,7 +12,7 @@ extrapolated hydrostatically, so the linear part cancels as it should.
 
 from numba import njit, prange
 
-from engine.kernels.index import uid
+from engine.kernels.index import uid, uoff
 
 FLUID = 0
 WALL = 1
@@ -27,7 +27,7 @@ def _pair(k, o, i, xi, zi, ui, wi, pi, x, z, u, w, p, nbr, pair_f):
     j = uid(nbr[i, k])
     dx = xi - x[j]
     dz = zi - z[j]
-    return pair_f[o + k], j, dx, dz, dx * dx + dz * dz, (ui - u[j]) * dx + (wi - w[j]) * dz, pi + p[j]
+    return pair_f[uoff(o + k)], j, dx, dz, dx * dx + dz * dz, (ui - u[j]) * dx + (wi - w[j]) * dz, pi + p[j]
 
 
 @njit(cache=True, inline="always")
