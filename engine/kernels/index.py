@@ -2,9 +2,10 @@
 
 Numba gives a signed index Python's meaning: x[-1] is the last element. So every array access with a
 signed id carries a compare and a select that wrap a negative id around, and a pair loop makes about a
-dozen such accesses per pair (eleven in the gradient pass, twelve in the force pass). An unsigned id cannot be negative, so its accesses carry none. The
-neighbour tables stay int32 (their builder and the checkpoints are unchanged); the loops read each id
-through `uid`, a bit cast of the same 32 bits (ids are below 2^31).
+dozen such accesses per pair (eleven in the gradient pass, twelve in the force pass). An unsigned id cannot
+be negative, so its accesses carry none. The neighbour tables stay int32 (their builder and the
+checkpoints are unchanged); the loops read each id through `uid`, a bit cast of the same 32 bits (ids are
+below 2^31).
 
 `uoff` does the same for an offset into a flat per-pair array (int64, as uint64).
 
