@@ -192,6 +192,7 @@ class Simulation:
         # the ghosts' options (numerics.ghost_tension, numerics.ghost_dry_taper), read once like the rest
         beach = spec.scene == "beach"
         self.ghost_tension = num.ghost_tension
+        self.ghost_continuity_wall = num.ghost_continuity == "wall"
         self.ghost_dry_taper = float(_by_scene(num, "ghost_dry_taper", beach, 0.0))
         self.dt_fixed = num.dt
         self.no_penetration = bool(_by_scene(num, "no_penetration", beach, False))
@@ -383,7 +384,7 @@ class Simulation:
         fluid_rates(P.ng, P.n, self.bounds, P.x, P.z, P.u, P.w, P.rho, P.p, P.vol, P.kind, P.gradx, P.gradz,
                     self.nlist.nbr, self.nlist.nnb, self.pair_off, self.pair_f, self.rate_buf, self.h, self.c0,
                     self.rho0, self.alpha, self.delta, self.gravity, P.ax, P.az, P.drho, self.visc_ug,
-                    self.visc_wg, self.ghost_tension)
+                    self.visc_wg, self.ghost_tension, self.ghost_continuity_wall)
         t3 = time.perf_counter()
         self.timings["walls"] += t1 - t0
         self.timings["density_gradient"] += t2 - t1

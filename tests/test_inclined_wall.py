@@ -35,10 +35,12 @@ SHORE_X = 3.0  # the wedge x > 3 m has less than 0.083 m (4 dx0) of water over t
 GAUGE_X = (0.25, 1.5, 2.5, 3.2)  # over the flat bottom, and over the slope (depth 0.33, 0.17, 0.05 m)
 
 
-@pytest.fixture(scope="module")
-def run():
+@pytest.fixture(scope="module", params=["mirror", "wall"])
+def run(request):
+    """The still-water slope with each of the ghosts' velocities in continuity (numerics.ghost_continuity)."""
     spec = builtin_spec("still-water", {
         "beach": {"slope": SLOPE, "toe_distance": TOE}, "duration": DURATION,
+        "numerics.ghost_continuity": request.param,
         "gauges": [{"name": f"g{i}", "x": x} for i, x in enumerate(GAUGE_X)],
         "probes": [{"name": "bottom", "x": 0.25, "z": -0.48}],
     })

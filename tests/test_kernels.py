@@ -606,6 +606,31 @@ def test_a_no_slip_floor_drags_a_flow_along_it_without_compressing_it():
     np.testing.assert_allclose(rates["no_slip"][1], rates["free_slip"][1], rtol=0, atol=1e-12)
 
 
+def test_ghost_continuity_wall_takes_the_ghosts_at_rest():
+    """numerics.ghost_continuity: a uniform flow W into the floor compresses the fluid next to it through the
+    ghosts alone (the fluid pairs see no relative velocity). `mirror` gives the ghosts +W, a relative 2 W;
+    `wall` gives them 0, a relative W: half the mirror's compression, the rest of the rate unchanged."""
+    extra = {}
+    for cont in ("mirror", "wall"):
+        spec = builtin_spec("still-water", {"water_depth": 0.2, "tank.length": 0.4, "resolution.dx": 0.02,
+                                            "duration": 0.01, "numerics.ghost_continuity": cont,
+                                            "gauges": [{"name": "g", "x": 0.2}], "probes": []})
+        sim = Simulation(spec)
+        P = sim.P
+        sim.neighbor_search()  # (it may reorder the particles)
+        near = np.arange(P.ng, P.n)[(P.z[P.ng:P.n] < -0.15) & (P.x[P.ng:P.n] > 0.1) & (P.x[P.ng:P.n] < 0.3)]
+        assert near.size >= 10
+        rates = []
+        for w in (0.0, -0.1):
+            P.u[P.ng:P.n] = 0.2  # along the floor: no compression either way
+            P.w[P.ng:P.n] = w
+            sim.evaluate()
+            rates.append(P.drho[near].copy())
+        extra[cont] = rates[1] - rates[0]
+    assert np.all(extra["mirror"] > 1e-3)  # into the floor compresses
+    np.testing.assert_allclose(extra["wall"], 0.5 * extra["mirror"], rtol=1e-9, atol=1e-12)
+
+
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_ghost_dry_taper_scales_the_pressure_of_a_sparse_mirror_only(kernel):
     """numerics.ghost_dry_taper: a ghost whose mirror point holds a few particles (a droplet: Shepard sum s

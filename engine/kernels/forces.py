@@ -51,7 +51,7 @@ def _pair_rates(b, j, f, dx, dz, r2, udotr, vdotr, psum, sgr, rhoi, vi, rho, vol
 
 @njit(parallel=True, cache=True)
 def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_off, pair_f, h, buf, uvg, wvg,
-                wall_push_only, visc_c, diff_c):
+                wall_push_only, visc_c, diff_c, wall_continuity):
     """buf[c] rows: rho_i (du/dt - g) in x and z, and drho/dt: the pair sums of both ends.
 
     A pair's pressure and viscous terms share the factor grad W V, so they are summed as one momentum
@@ -89,6 +89,8 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
                 for k in range(nnb[i]):
                     f, j, dx, dz, r2, udotr, psum = _pair(k, o, i, xi, zi, ui, wi, pi, x, z, u, w, p, nbr, pair_f)
                     vdotr = (uvi - u[j]) * dx + (wvi - w[j]) * dz
+                    if wall_continuity:
+                        udotr = -(u[j] * dx + w[j] * dz)  # the ghost at the wall's own velocity, zero
                     if wall_push_only and psum < 0.0:
                         psum = 0.0
                     sx, sz, sr = _pair_rates(b, j, f, dx, dz, r2, udotr, vdotr, psum,
@@ -132,12 +134,15 @@ def _rate_finish(first, n, kind, rho, buf, gravity, ax, az, drho):
 
 
 def fluid_rates(first, n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_off, pair_f, buf,
-                h, c0, rho0, alpha, delta, gravity, ax, az, drho, uvg, wvg, ghost_tension=True):
+                h, c0, rho0, alpha, delta, gravity, ax, az, drho, uvg, wvg, ghost_tension=True,
+                ghost_continuity_wall=False):
     """Rates of fluid particles [first, n) from the half list and pair_f of density_gradient.
 
     uvg, wvg: the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts), indexed
     as u, w over the ghosts. ghost_tension False: a fluid-ghost pair's pressure sum P_i + P_g is taken
-    as max(P_i + P_g, 0), so a wall pushes and never pulls (numerics.ghost_tension)."""
+    as max(P_i + P_g, 0), so a wall pushes and never pulls (numerics.ghost_tension). ghost_continuity_wall:
+    continuity takes a ghost's velocity as the wall's, zero, instead of its free-slip mirror velocity
+    (numerics.ghost_continuity)."""
     _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_off, pair_f, h, buf, uvg, wvg,
-                not ghost_tension, alpha * h * c0 * rho0, delta * h * c0)
+                not ghost_tension, alpha * h * c0 * rho0, delta * h * c0, ghost_continuity_wall)
     _rate_finish(first, n, kind, rho, buf, gravity, ax, az, drho)
