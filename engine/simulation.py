@@ -189,7 +189,7 @@ class Simulation:
         self.h, self.rc, self.kernel = sc.h, sc.rc, sc.kernel
         self.c0, self.rho0, self.gravity = sc.c0, sc.rho0, sc.gravity
         self.alpha, self.delta, self.cfl = num.alpha, num.delta, num.cfl
-        # the ghosts' options (numerics.ghost_tension, numerics.ghost_dry_taper), read once like the rest
+        # the ghosts' options (numerics.ghost_tension, ghost_continuity, ghost_dry_taper), read once like the rest
         beach = spec.scene == "beach"
         self.ghost_tension = num.ghost_tension
         self.ghost_continuity_wall = num.ghost_continuity == "wall"

@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from validation.beach import G, RHO0, _local_surface
+from wall_layer import residual
 from workflows.snapshots import read_vtk
 
 
@@ -30,7 +30,7 @@ def main(run: str, dx0: float, depth: float, height: float, x_max: float, every:
         sel = (np.asarray(a["kind"]) == 0) & (x < x_max)
         x, z = x[sel], z[sel]
         p, rho = np.asarray(a["pressure"], float)[sel], np.asarray(a["density"], float)[sel]
-        r = (p - RHO0 * G * (_local_surface(x, z, x.min(), x.max(), dx0) - z)) / (RHO0 * G * height)
+        r = residual(x, z, p, dx0, height)
         cols = []
         for lo in strips:
             m = (x >= lo) & (x < lo + 1.0) & (z < -depth + 0.05)

@@ -2,7 +2,7 @@
 
 A reading aid kept with the docs, outside the four packages, like bottom_layer.py beside it. Two readings,
 both over the fluid particles below z = -0.15 m in 0.5 m bins of x from 2 m (the wall's line from the run's
-own case.yaml: the flat floor, then the slope from the toe):
+own case: its case.yaml, or its checkpoint's while it runs; the flat floor, then the slope from the toe):
 
     python docs/probes/wall_layer.py residual RUN T1,T2,...   # mean r within 2.5 dx0 of the wall, by x
     python docs/probes/wall_layer.py packing RUN T1,T2,...    # packing and density by distance to the wall
@@ -25,6 +25,7 @@ import sys
 
 import numpy as np
 
+from engine.case import CaseSpec
 from engine.scene.build import build_scene, layout
 from engine.scene.walls import nearest_on_polyline
 from validation.beach import G, RHO0, _local_surface
@@ -33,6 +34,19 @@ from workflows.specs import resolve
 
 EDGES = np.arange(2.0, 10.01, 0.5)
 BAND_DX = 2.5
+
+
+def residual(x, z, p, dx, height):
+    """r = (P - rho0 g (eta_local - z)) / (rho0 g H) of the particles (x, z, p), the noise figure's residual."""
+    return (p - RHO0 * G * (_local_surface(x, z, x.min(), x.max(), dx) - z)) / (RHO0 * G * height)
+
+
+def case_of(run):
+    """The run's resolved case: its case.yaml, or while it is still going its checkpoint's."""
+    if os.path.exists(f"{run}/case.yaml"):
+        return resolve(f"{run}/case.yaml")
+    state = np.load(f"{run}/checkpoint.npz")
+    return CaseSpec.model_validate_json(str(state["case"]))
 
 
 def _snapshot(run, series, t):
@@ -46,7 +60,7 @@ def _residual_bins(xz, kind, a, poly, dx, height):
     sel = (kind == 0) & (xz[:, 0] < EDGES[-1] + 1)
     x, z = xz[sel, 0], xz[sel, 1]
     p = np.asarray(a["pressure"], float)[sel]
-    r = (p - RHO0 * G * (_local_surface(x, z, x.min(), x.max(), dx) - z)) / (RHO0 * G * height)
+    r = residual(x, z, p, dx, height)
     near = (nearest_on_polyline(x, z, poly)[0] < BAND_DX * dx) & (z < -0.15)
     out = []
     for lo in EDGES[:-1]:
@@ -67,10 +81,8 @@ def _packing(xz, kind, a, poly, dx, h, toe):
     return xz[fl, 0], sd, pack, rho[fl]
 
 
-def main(what: str, run: str, times: str, dx0: str = "0.02") -> None:
-    # a run still going has no case.yaml yet: then paper-beach at DX0 (argument 4, default 0.02 m)
-    done = os.path.exists(f"{run}/case.yaml")
-    spec = resolve(f"{run}/case.yaml") if done else resolve("paper-beach", {"resolution.dx": float(dx0)})
+def main(what: str, run: str, times: str) -> None:
+    spec = case_of(run)
     sc, lay = build_scene(spec), layout(spec)
     dx, h, height, period = spec.resolution.dx, sc.h, spec.wave.height, spec.wave.period
     series = json.load(open(f"{run}/snapshots/particles.vtk.series"))["files"]
@@ -98,4 +110,4 @@ def main(what: str, run: str, times: str, dx0: str = "0.02") -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:5])
+    main(*sys.argv[1:4])

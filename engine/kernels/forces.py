@@ -82,15 +82,15 @@ def _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb
             o = pair_off[i]
             if kind[i] == WALL:
                 # the viscous term sees the ghost's viscous velocity (uvg, wvg: its no-slip velocity when
-                # walls are no-slip, else its free-slip u, w); continuity sees its free-slip u, w. A ghost
-                # takes <grad rho> of its fluid partner (the module's docstring).
+                # walls are no-slip, else its free-slip u, w); continuity sees its free-slip u, w, or zero
+                # with wall_continuity. A ghost takes <grad rho> of its fluid partner (the module's docstring).
                 uvi = uvg[i]
                 wvi = wvg[i]
+                if wall_continuity:
+                    ui = wi = 0.0  # continuity takes the ghost at the wall's own velocity, zero
                 for k in range(nnb[i]):
                     f, j, dx, dz, r2, udotr, psum = _pair(k, o, i, xi, zi, ui, wi, pi, x, z, u, w, p, nbr, pair_f)
                     vdotr = (uvi - u[j]) * dx + (wvi - w[j]) * dz
-                    if wall_continuity:
-                        udotr = -(u[j] * dx + w[j] * dz)  # the ghost at the wall's own velocity, zero
                     if wall_push_only and psum < 0.0:
                         psum = 0.0
                     sx, sz, sr = _pair_rates(b, j, f, dx, dz, r2, udotr, vdotr, psum,
