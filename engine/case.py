@@ -153,13 +153,15 @@ class NumericsSpec(_Strict):
     # rule cancels, and pushed up it at 490 m/s^2, to 9.6 m/s (docs/beach.md, session 13); not yet
     # measured over a whole run
     ghost_tension: bool = True
-    # the ghosts' velocity in continuity: `mirror` (default, the method) is their free-slip mirror velocity
+    # the ghosts' velocity in continuity: `mirror` (the method) is their free-slip mirror velocity
     # u_m - 2 (u_m.n) n; `wall` is the wall's own, zero (the ghosts never move), so a fluid particle's density
     # follows its packing against them. With `mirror`, the fluid next to paper-beach's inclined ghost
     # lattice packed 10 % closer than the lattice by 12 s with its density unchanged, under a pressure
     # layer 0.24 rho0 g H below hydrostatic at 9-10 s; with `wall`: packing +1.8 %, layer -0.01 (0.02 m,
-    # docs/beach.md session 23); not yet measured over the 20 periods
-    ghost_continuity: Literal["mirror", "wall"] = "mirror"
+    # docs/beach.md session 23). Over 20 periods at 0.02 m `wall` halved the noise figure (0.115 against
+    # 0.235) and the reflection (K_r 3.9 % against 7.8 %), and the run-up per period ran 0.12-0.16 m
+    # instead of 0.10-0.27 m (session 24). null (default): `wall` on `scene: beach`, `mirror` elsewhere
+    ghost_continuity: Literal["mirror", "wall"] | None = None
     # a ghost whose mirror point has a sparse fluid neighbourhood, a Shepard sum s = sum_j W_j V_j below this
     # (about 1 in the bulk, 0.5 at a flat free surface), takes the mirror's pressure scaled by s / this value;
     # 0 is the method (method.md section 3). At dx0 = 0.01 m a swash droplet of five particles on

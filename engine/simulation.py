@@ -37,9 +37,11 @@ PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "p", "m", "kind", "x_ref", "z_ref"
 # Verlet skin of the neighbour lists, in h: lists hold pairs within rc + skin and are
 # rebuilt when some particle has moved more than skin/2 since the last build.
 SKIN_OVER_H = 0.15
-# what a null gives these numerics fields on `scene: beach` (elsewhere: free slip, no correction, no taper;
-# engine/case.py says why), so that a beach's still-water companion can take the beach's values
-BEACH_NULL_DEFAULTS = {"no_penetration": True, "wall_slip": "no_slip", "ghost_dry_taper": 0.5}
+# what a null gives these numerics fields on `scene: beach` (elsewhere: free slip, no correction, no taper,
+# mirrored ghosts in continuity; engine/case.py says why), so that a beach's still-water companion can take
+# the beach's values
+BEACH_NULL_DEFAULTS = {"no_penetration": True, "wall_slip": "no_slip", "ghost_dry_taper": 0.5,
+                       "ghost_continuity": "wall"}
 
 
 def _by_scene(num, key: str, beach: bool, elsewhere):
@@ -192,7 +194,7 @@ class Simulation:
         # the ghosts' options (numerics.ghost_tension, ghost_continuity, ghost_dry_taper), read once like the rest
         beach = spec.scene == "beach"
         self.ghost_tension = num.ghost_tension
-        self.ghost_continuity_wall = num.ghost_continuity == "wall"
+        self.ghost_continuity_wall = _by_scene(num, "ghost_continuity", beach, "mirror") == "wall"
         self.ghost_dry_taper = float(_by_scene(num, "ghost_dry_taper", beach, 0.0))
         self.dt_fixed = num.dt
         self.no_penetration = bool(_by_scene(num, "no_penetration", beach, False))
@@ -593,6 +595,7 @@ class Simulation:
             extra={**(self.boundary.report() if self.boundary is not None else {}),
                    "wall_slip": "no_slip" if self.no_slip else "free_slip",
                    "ghost_dry_taper": self.ghost_dry_taper,
+                   "ghost_continuity": "wall" if self.ghost_continuity_wall else "mirror",
                    **({"wall_corrections": self.wall_corrections} if self.no_penetration else {}),
                    **({"particles_lost": self.particles_lost} if self.lost_allowed else {}),
                    "density_excursions": self.density_excursion_report()},

@@ -354,8 +354,12 @@ def test_noise_band_is_a_wavelength_centred_on_r1_edge():
     # the beach's wall model, which nulls would resolve otherwise on a still-water scene
     from engine.simulation import Simulation
     b, c = Simulation(spec), Simulation(still)
-    assert (c.no_slip, c.no_penetration, c.ghost_dry_taper) == (b.no_slip, b.no_penetration, b.ghost_dry_taper)
-    assert (b.no_slip, b.no_penetration, b.ghost_dry_taper) == (True, True, 0.5)
+    def model(s):
+        return s.no_slip, s.no_penetration, s.ghost_dry_taper, s.ghost_continuity_wall
+
+    assert model(c) == model(b) == (True, True, 0.5, True)
+    # and elsewhere the nulls resolve to the method: free slip, no correction, no taper, mirrored ghosts
+    assert model(Simulation(builtin_spec("paper-stokes", {"resolution.dx": 0.04}))) == (False, False, 0.0, False)
     assert still_water_companion(builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.wall_slip": "free_slip",
                                                               "numerics.ghost_dry_taper": 0})).numerics.wall_slip == "free_slip"
     slo, shi = noise_band(still)
@@ -499,6 +503,8 @@ def test_coarse_paper_beach_runs_up_and_stays_above_the_slope(tmp_path):
     rec = attach_beach_observers(sim, spec)
     res = sim.run()
     assert res.status == "completed", res.reason
+    # the beach's wall model as run, which summary.json keeps under `boundary`
+    assert (res.extra["wall_slip"], res.extra["ghost_dry_taper"], res.extra["ghost_continuity"]) == ("no_slip", 0.5, "wall")
     a = rec.arrays()
     assert np.isfinite(a["runup_z"]).all()
     hunt = hunt_reference(spec)["runup_hunt_m"]

@@ -28,8 +28,14 @@ def beach_state(tmp_path_factory):
     return path
 
 
-def test_the_parts_add_up_to_the_engine_rates(beach_state):
+@pytest.mark.parametrize("continuity", ["wall", "mirror"])
+def test_the_parts_add_up_to_the_engine_rates(beach_state, continuity):
+    """With each of the ghosts' velocities in continuity (numerics.ghost_continuity; the beach's own is `wall`)."""
     sim = load_for_split(beach_state)
+    assert sim.ghost_continuity_wall
+    if continuity == "mirror":
+        sim.ghost_continuity_wall = False
+        sim.evaluate()
     P = sim.P
     fluid = np.nonzero(P.kind[: P.n] == FLUID)[0]
     sample = fluid[::7]  # every 7th fluid particle: the bulk, the walls, the slope

@@ -46,8 +46,12 @@ def rate_split(sim: Simulation, idx) -> list[dict]:
     gx, gz = P.gradx[:n], P.gradz[:n]
     ng = sc.ng
     # the viscous term sees the ghosts' no-slip velocity (or their free-slip one), continuity their free-slip one
+    # or, with numerics.ghost_continuity `wall`, the wall's own, zero
     uv, wv = u.copy(), w.copy()
     uv[:ng], wv[:ng] = sim.visc_ug[:ng], sim.visc_wg[:ng]
+    uc, wc = u.copy(), w.copy()
+    if sim.ghost_continuity_wall:
+        uc[:ng], wc[:ng] = 0.0, 0.0
     h, rs = sim.h, support_radius(sim.kernel, sim.h)
     eps = 0.01 * h * h
     visc_c = sim.alpha * h * sim.c0 * sim.rho0
@@ -69,7 +73,7 @@ def rate_split(sim: Simulation, idx) -> list[dict]:
         press = -psum * fv / rho[i]
         vdotr = np.where(wall, (u[i] - uv[nb]) * dx + (w[i] - wv[nb]) * dz, (u[i] - u[nb]) * dx + (w[i] - w[nb]) * dz)
         visc = visc_c * vdotr / (r2 + eps) * fv / rho[i]
-        udotr = (u[i] - u[nb]) * dx + (w[i] - w[nb]) * dz
+        udotr = (u[i] - uc[nb]) * dx + (w[i] - wc[nb]) * dz
         cont = rho[i] * udotr * fv
         sgr = np.where(wall, 2.0 * (gx[i] * dx + gz[i] * dz), (gx[i] + gx[nb]) * dx + (gz[i] + gz[nb]) * dz)
         diff = diff_c * fv * (2.0 * (rho[i] - rho[nb]) - sgr)
