@@ -159,8 +159,9 @@ class NumericsSpec(_Strict):
     # lattice packed 10 % closer than the lattice by 12 s with its density unchanged, under a pressure
     # layer 0.24 rho0 g H below hydrostatic at 9-10 s; with `wall`: packing +1.8 %, layer -0.01 (0.02 m,
     # docs/beach.md session 23). Over 20 periods at 0.02 m `wall` halved the noise figure (0.115 against
-    # 0.235) and the reflection (K_r 3.9 % against 7.8 %), and the run-up per period ran 0.12-0.16 m
-    # instead of 0.10-0.27 m (session 24). null (default): `wall` on `scene: beach`, `mirror` elsewhere
+    # 0.235; at 0.04 m 0.109 against 0.166) and the reflection (K_r 3.9 % against 7.8 %), and the run-up
+    # per period ran 0.12-0.16 m instead of 0.10-0.27 m (session 24); paper-stokes' MAE_p was 0.2 points
+    # higher with it. null (default): `wall` on `scene: beach`, `mirror` elsewhere
     ghost_continuity: Literal["mirror", "wall"] | None = None
     # a ghost whose mirror point has a sparse fluid neighbourhood, a Shepard sum s = sum_j W_j V_j below this
     # (about 1 in the bulk, 0.5 at a flat free surface), takes the mirror's pressure scaled by s / this value;
