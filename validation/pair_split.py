@@ -49,8 +49,9 @@ def rate_split(sim: Simulation, idx) -> list[dict]:
     # or, with numerics.ghost_continuity `wall`, the wall's own, zero
     uv, wv = u.copy(), w.copy()
     uv[:ng], wv[:ng] = sim.visc_ug[:ng], sim.visc_wg[:ng]
-    uc, wc = u.copy(), w.copy()
+    uc, wc = u, w
     if sim.ghost_continuity_wall:
+        uc, wc = u.copy(), w.copy()
         uc[:ng], wc[:ng] = 0.0, 0.0
     h, rs = sim.h, support_radius(sim.kernel, sim.h)
     eps = 0.01 * h * h

@@ -10,9 +10,9 @@ own case: its case.yaml, or its checkpoint's while it runs; the flat floor, then
 
 `residual`: r = (P - rho0 g (eta_local - z)) / (rho0 g H), the residual of `boundary_pressure_noise`, averaged
 over the snapshots nearest to t and t + T/2, so that the wave's first harmonic cancels.
-`packing`: the kernel number density sum_j W_ij dx0^2 over every neighbour (fluid, open and ghost; 1 on the
-initial lattice) against the evolved density rho_i, by distance to the wall's line, on the slope (x >= toe +
-0.2 m) and on the flat's last 2 m. Where the two part, the density no longer follows the particles' spacing.
+`packing`: the kernel number density sum_j W_ij dx0^2 (W the Gaussian at the run's h, for every run) over every
+neighbour (fluid, open and ghost; 1 on the initial lattice) against the evolved density rho_i, by distance to the
+wall's line, on the slope (x >= toe + 0.2 m) and on the flat's last 2 m. Where the two part, the density no longer follows the particles' spacing.
 `rows`: the fluid particles of x in [toe - 1.5, toe - 0.05) m by distance to the floor's line, in dx0/4 bins
 to 2 dx0, and the least distance (the lattice starts its first row at dx0/2).
 
@@ -22,10 +22,12 @@ to 2 dx0, and the least distance (the lattice starts its first row at dx0/2).
 import json
 import os
 import sys
+from functools import lru_cache
 
 import numpy as np
 
 from engine.case import CaseSpec
+from engine.kernels.smoothing import GAUSSIAN, kernel_w_row, support_radius
 from engine.scene.build import build_scene, layout
 from engine.scene.walls import nearest_on_polyline
 from validation.beach import G, RHO0, _local_surface
@@ -49,9 +51,15 @@ def case_of(run):
     return CaseSpec.model_validate_json(str(state["case"]))
 
 
+@lru_cache(maxsize=2)
+def _read(path):
+    """A snapshot file, read once for the instants next to each other (t + T/2 of one, t of the next)."""
+    return read_vtk(path)
+
+
 def _snapshot(run, series, t):
     f = min(series, key=lambda f: abs(f["time"] - t))
-    d = read_vtk(f"{run}/snapshots/{f['name']}")
+    d = _read(f"{run}/snapshots/{f['name']}")
     a = d["arrays"]
     return f["time"], d["points"][:, [0, 2]].astype(float), np.asarray(a["kind"]), a
 
@@ -69,14 +77,18 @@ def _residual_bins(xz, kind, a, poly, dx, height):
     return np.array(out)
 
 
-def _packing(xz, kind, a, poly, dx, h, toe):
+def _packing(xz, kind, a, poly, dx, sc, toe):
+    """Each selected fluid particle's sum_j W_ij dx0^2, W the engine's Gaussian at the run's h whatever kernel
+    the run used: one ruler for every run, so that a Wendland run's packing reads on the same scale."""
     rho = np.asarray(a["density"], float)
     fl = np.where((kind == 0) & (xz[:, 0] > toe - 2) & (xz[:, 0] < EDGES[-1]) & (xz[:, 1] < -0.15))[0]
-    q = xz[(xz[:, 0] > toe - 2 - 3 * h) & (xz[:, 0] < EDGES[-1] + 3 * h)]
+    rc = support_radius(GAUSSIAN, sc.h)
+    q = xz[(xz[:, 0] > toe - 2 - rc) & (xz[:, 0] < EDGES[-1] + rc)]
     pack = np.empty(fl.size)
     for c in range(0, fl.size, 500):
-        d2 = ((xz[fl[c:c + 500], None, :] - q[None, :, :]) ** 2).sum(-1)
-        pack[c:c + 500] = np.where(d2 < 9 * h * h, np.exp(-d2 / (h * h)), 0.0).sum(1) / (np.pi * h * h) * dx * dx
+        w = ((xz[fl[c:c + 500], None, :] - q[None, :, :]) ** 2).sum(-1)
+        kernel_w_row(w.reshape(-1), w.size, sc.h, GAUSSIAN)  # squared distances -> W, in place
+        pack[c:c + 500] = w.sum(1) * dx * dx
     sd = nearest_on_polyline(xz[fl, 0], xz[fl, 1], poly)[0] / dx
     return xz[fl, 0], sd, pack, rho[fl]
 
@@ -84,7 +96,7 @@ def _packing(xz, kind, a, poly, dx, h, toe):
 def main(what: str, run: str, times: str) -> None:
     spec = case_of(run)
     sc, lay = build_scene(spec), layout(spec)
-    dx, h, height, period = spec.resolution.dx, sc.h, spec.wave.height, spec.wave.period
+    dx, height, period = spec.resolution.dx, spec.wave.height, spec.wave.period
     series = json.load(open(f"{run}/snapshots/particles.vtk.series"))["files"]
     for t in (float(v) for v in times.split(",")):
         if what == "residual":
@@ -99,7 +111,7 @@ def main(what: str, run: str, times: str) -> None:
             print(f"{tt:5.1f} | " + " ".join(f"{c:4d}" for c in counts) + f" | least {d.min():.3f} dx0")
         else:
             tt, xz, k, a = _snapshot(run, series, t)
-            x, sd, pack, rho = _packing(xz, k, a, sc.walls, dx, h, lay.toe_x)
+            x, sd, pack, rho = _packing(xz, k, a, sc.walls, dx, sc, lay.toe_x)
             print(f"t = {tt:.1f} s: [distance to the wall, dx0) slope: n, packing, rho/rho0 | flat's last 2 m: the same")
             for lo, hi in [(0, 0.5), (0.5, 1), (1, 1.5), (1.5, 2.5), (2.5, 4), (4, 8)]:
                 cols = []
