@@ -295,17 +295,18 @@ class JobRunner:
             pass
 
     def _progress_of(self, job: _Inflight) -> dict | None:
-        """The latest progress of a task: its Dask event, else the store's progress file if written since."""
+        """The latest progress of a task: the further on of its Dask event (at most one a second) and the
+        store's progress file (every progress report, on this machine's disk only) if written since."""
         with self._events_lock:
             ev = self._events.get(job.store_key)
-        if ev is not None:
-            return ev
+        file = None
         try:  # a file left by a run interrupted before a restart is not this task's progress
-            if self.store.progress_path(job.store_key).stat().st_mtime < job.submitted_at - 1.0:
-                return None
+            if self.store.progress_path(job.store_key).stat().st_mtime >= job.submitted_at - 1.0:
+                file = self.store.progress(job.store_key)
         except OSError:
-            return None
-        return self.store.progress(job.store_key)
+            pass
+        found = [x for x in (ev, file) if x is not None]
+        return max(found, key=lambda x: float(x.get("t", 0.0))) if found else None
 
     def _count_workers(self) -> int:
         try:

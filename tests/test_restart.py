@@ -25,7 +25,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = [  # distinct specs: distinct store keys
-    {"case": "still-water", "set": {"duration": 2.0, "resolution.dx": 0.05}},  # long: running at the kill
+    # long: running at the kill. Several seconds of wall on any machine (1,174 particles, ~11,000 steps), so that
+    # the progress reports (every 0.5 s of wall) show it running well before it ends
+    {"case": "still-water", "set": {"duration": 3.0, "resolution.dx": 0.025}},
     {"case": "still-water", "set": {"duration": 0.2, "resolution.dx": 0.05}},
     {"case": "still-water", "set": {"duration": 0.2, "resolution.dx": 0.045}},
     {"case": "still-water", "set": {"duration": 0.25, "resolution.dx": 0.05}},
@@ -118,6 +120,8 @@ def test_kill_and_restart_loses_nothing_and_runs_nothing_twice(services, tmp_pat
     while time.monotonic() < deadline:
         long_run = first.run(ids[0])
         if long_run["status"] == "running" and long_run["progress"] > 0.05:
+            break
+        if long_run["status"] not in ("queued", "running"):  # ended before it was seen running: fail now
             break
         time.sleep(0.1)
     statuses = [first.run(i)["status"] for i in ids]
