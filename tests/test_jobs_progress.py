@@ -7,7 +7,6 @@ killed before a restart) is not this task's progress.
 
 from __future__ import annotations
 
-import json
 import os
 import time
 
@@ -22,10 +21,9 @@ def _runner(tmp_path):
 
 
 def _write_file(store, key, t, mtime=None):
-    path = store.progress_path(key)
-    path.write_text(json.dumps({"key": key, "t": t, "duration": 3.0}))
+    store._progress_writer(key, None)({"t": t, "duration": 3.0})  # as a run in the store writes it
     if mtime is not None:
-        os.utime(path, (mtime, mtime))
+        os.utime(store.progress_path(key), (mtime, mtime))
 
 
 def test_progress_takes_the_later_of_event_and_file(tmp_path):

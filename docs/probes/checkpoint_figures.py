@@ -4,8 +4,8 @@ A reading aid kept with the docs, outside the four packages, like wall_layer.py 
 
     python docs/probes/checkpoint_figures.py RUN [FLOOR]
 
-RUN holds checkpoint.npz (or RUN is a .npz itself: a run's final.npz reads as the finished run's figures) (a `validation.run_long` beach run without --snapshots: its run-up and noise records
-travel in the checkpoint). The script builds the checkpoint's own case, loads the state into it as a resume
+RUN holds checkpoint.npz (a `validation.run_long` beach run without --snapshots: its run-up and noise records
+travel in the checkpoint), or RUN is a .npz itself (a run's final.npz reads as the finished run's figures). The script builds the checkpoint's own case, loads the state into it as a resume
 would, and applies the analysis of a finished run (validation.analysis.analyse and validation.beach.beach_metrics)
 to the series so far: the steady windows end at the checkpoint's time instead of at the case's duration, so the
 figures are those of a shorter run of the same case. Nothing is written and nothing is stepped. FLOOR: the
@@ -17,12 +17,12 @@ import sys
 import numpy as np
 
 from engine.case import CaseSpec
+from engine.checkpoint import check_compatible, load_state
 from engine.simulation import Simulation
 from validation.analysis import analyse
 from validation.beach import beach_metrics
 from workflows.beach_observers import attach_beach_observers
 from workflows.checkpoints import checkpoint_path, read_checkpoint
-from engine.checkpoint import check_compatible, load_state
 
 KEYS = ("runup_m", "runup_hunt_m", "runup_ratio", "runup_connected_ratio", "runup_maxima_m",
         "wave_height_G1_m", "shoaling_G1_m", "wave_height_G1_ratio", "wave_height_G1_incident_ratio",
