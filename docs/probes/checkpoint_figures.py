@@ -5,11 +5,12 @@ A reading aid kept with the docs, outside the four packages, like wall_layer.py 
     python docs/probes/checkpoint_figures.py RUN [FLOOR]
 
 RUN holds checkpoint.npz (a `validation.run_long` beach run without --snapshots: its run-up and noise records
-travel in the checkpoint), or RUN is a .npz itself (a run's final.npz reads as the finished run's figures).
-The script builds the checkpoint's own case, loads the state into it as a resume would, and applies the analysis of a finished run (validation.analysis.analyse and validation.beach.beach_metrics)
-to the series so far: the steady windows end at the checkpoint's time instead of at the case's duration, so the
-figures are those of a shorter run of the same case. Nothing is written and nothing is stepped. FLOOR: the
-still-water figure of `boundary_pressure_noise` to report the noise against.
+travel in the checkpoint), or RUN is a .npz itself (a run's final.npz reads as the finished run's figures). The
+script builds the checkpoint's own case, loads the state into it as a resume would, and applies the analysis of a
+finished run (validation.analysis.analyse and validation.beach.beach_metrics) to the series so far: the steady
+windows end at the checkpoint's time instead of at the case's duration, so the figures are those of a shorter run
+of the same case. Nothing is written and nothing is stepped. FLOOR: the still-water figure of
+`boundary_pressure_noise` to report the noise against.
 """
 import json
 import sys
