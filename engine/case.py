@@ -177,7 +177,7 @@ class NumericsSpec(_Strict):
 
 
 def _check_name(v: str) -> str:
-    if not _NAME_RE.match(v):
+    if not _NAME_RE.fullmatch(v):
         raise ValueError(
             "must be 1-64 characters of letters, digits, '_', '.', '-', starting with a letter or digit"
         )

@@ -1,4 +1,4 @@
-"""The `wavetank` command line: run, cases, study, campaign, plan, serve.
+"""The `wavetank` command line: run, cases, study, campaign, plan, serve, gc.
 
 Exit codes: 0 completed, 2 invalid input (one line saying what to fix), 3 diverged.
 """
@@ -83,10 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_run)
     c = sub.add_parser("cases", help="list the built-in cases")
     c.set_defaults(func=cmd_cases)
-    # Sub-commands owned by other modules register themselves here (study, campaign, plan, serve).
+    # Sub-commands owned by other modules register themselves here (study, campaign, plan, serve, gc).
     import importlib
 
-    for mod in ("service.cli_campaigns", "service.cli_serve"):
+    for mod in ("service.cli_campaigns", "service.cli_serve", "service.cli_gc"):
         try:
             importlib.import_module(mod).register(sub)
         except ModuleNotFoundError as e:

@@ -44,6 +44,13 @@ from workflows.tasks import event_publisher
 log = logging.getLogger("wavetank.jobs")
 
 MAX_REASON_CHARS = 600
+EXECUTION_TOPIC = "wavetank-execution"  # one event per execution of a run's task, Dask's retries included
+TASK_PREFIX = "wavetank-run-"
+# A run's leftovers in the store's tmp/ are removed once it ends and nothing else computes its key:
+# not while its progress file is younger than this (a worker still stopping, or another process on it) ...
+TMP_BUSY_S = 10.0
+# ... and at the latest this long after the run ended.
+TMP_CLEANUP_MAX_WAIT_S = 120.0
 
 
 # ---------------------------------------------------------------- worker side
@@ -82,6 +89,26 @@ def _task_cancelled() -> Callable[[], bool]:
     return should_stop
 
 
+def _announce_execution() -> None:
+    """Tell the service that this task's execution began (it counts attempts, Dask's reschedules included)."""
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+        worker.log_event(EXECUTION_TOPIC, {"task": str(worker.get_current_task()), "worker": worker.address,
+                                           "t": time.time()})
+    except Exception:  # outside a worker, or no scheduler to tell: the submission count stands
+        pass
+
+
+def run_id_of_task(task_key: str) -> str | None:
+    """The run id in a task key `wavetank-run-<id>-<n>` (JobRunner._submit), or None."""
+    if not task_key.startswith(TASK_PREFIX):
+        return None
+    rid = task_key[len(TASK_PREFIX):].split("-", 1)[0]
+    return rid if len(rid) == 32 else None
+
+
 def execute_run(spec_json: dict, store_root: str, return_files: bool = False) -> dict[str, Any]:
     """The Dask task of one run (worker side): `workflows.tasks.run_case_task` that can be stopped.
 
@@ -92,6 +119,7 @@ def execute_run(spec_json: dict, store_root: str, return_files: bool = False) ->
     from workflows.tasks import WORKER_STORE_ENV
 
     _pin_numba_threads()
+    _announce_execution()
     spec = CaseSpec.model_validate(spec_json)
     store = Store(os.environ.get(WORKER_STORE_ENV) or store_root)
     key = store.key(spec)
@@ -186,6 +214,9 @@ class JobRunner:
         self._reports: dict[str, Any] = {}  # study id -> report future
         self._events: dict[str, dict] = {}  # store key -> latest progress event
         self._events_lock = threading.Lock()
+        self._executions: list[str] = []  # run ids whose task began an execution, from EXECUTION_TOPIC
+        self._cleanup: dict[str, float] = {}  # store key -> when its tmp/ leftovers are removed at the latest
+        self._started_logged: set[str] = set()
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -198,10 +229,17 @@ class JobRunner:
     # ------------------------------------------------------------ lifecycle
     def start(self) -> None:
         """Recover the registry after a stop or a crash, then start the thread (returns at once)."""
-        self.registry.cancel_pending_requests()
+        cancelled = self.registry.cancel_pending_requests()
+        if cancelled:
+            log.info("cancelled %d run(s) whose cancel was requested before the last stop: %s", len(cancelled),
+                     ", ".join(cancelled))
         self.requeued_at_start = self.registry.requeue_interrupted()
         if self.requeued_at_start:
-            log.info("re-queued %d run(s) interrupted by the last stop", len(self.requeued_at_start))
+            log.info("re-queued %d run(s) interrupted by the last stop: %s", len(self.requeued_at_start),
+                     ", ".join(self.requeued_at_start))
+        queued = len(self.registry.active_runs())
+        if queued:
+            log.info("%d run(s) queued from before the start", queued)
         self.settings.studies_dir.mkdir(parents=True, exist_ok=True)
         try:
             self.store.sweep_tmp()  # work directories of runs that crashed long ago
@@ -213,16 +251,22 @@ class JobRunner:
         self._thread.start()
 
     def stop(self, timeout: float = 30.0) -> None:
+        """Stop the thread and close the Dask client (and an embedded cluster), in `timeout` seconds at most.
+
+        The thread is a daemon and may be waiting on the scheduler; it is given a third of the time, and the
+        closing goes on in the background after the timeout (the embedded workers end with the process)."""
+        deadline = time.monotonic() + timeout
         self._stop.set()
         self._wake.set()
         if self._thread is not None:
-            self._thread.join(timeout)
+            self._thread.join(timeout / 3)
             self._thread = None
         if self._own_client and self._client is not None:
             from workflows.cluster import close_client
 
             try:
-                close_client(self._client)
+                if not close_client(self._client, timeout_s=max(0.1, deadline - time.monotonic())):
+                    log.warning("the Dask client did not close within %.1f s; leaving it", timeout)
             except Exception:  # closing is best effort at shutdown
                 log.exception("closing the Dask client")
             self._client = None
@@ -269,6 +313,10 @@ class JobRunner:
         except Exception:  # progress then comes from the store's files only
             log.warning("cannot subscribe to progress events", exc_info=True)
         try:
+            self._client.subscribe_topic(EXECUTION_TOPIC, self._on_execution_event)
+        except Exception:  # attempts then count submissions only
+            log.warning("cannot subscribe to execution events", exc_info=True)
+        try:
             from workflows.cluster import is_embedded
 
             self._remote = not is_embedded(self._client)
@@ -293,6 +341,23 @@ class JobRunner:
                     self._events[msg["key"]] = msg
         except (TypeError, ValueError):
             pass
+
+    def _on_execution_event(self, event) -> None:
+        try:
+            _, msg = event
+            rid = run_id_of_task(str(msg.get("task", ""))) if isinstance(msg, dict) else None
+        except (TypeError, ValueError):
+            return
+        if rid is not None:
+            with self._events_lock:
+                self._executions.append(rid)
+            self._wake.set()
+
+    def _count_executions(self) -> None:
+        with self._events_lock:
+            rids, self._executions = self._executions, []
+        for rid in rids:
+            self.registry.note_execution(rid)
 
     def _progress_of(self, job: _Inflight) -> dict | None:
         """The latest progress of a task: the further on of its Dask event (at most one a second) and the
@@ -319,6 +384,7 @@ class JobRunner:
     def tick(self) -> None:
         """One pass: collect, cancel, progress, submit, studies."""
         self.workers = self._count_workers()
+        self._count_executions()
         active = {r.id: r for r in self.registry.active_runs()}
         # tasks of runs that left the active states (cancelled while queued, ...)
         for rid in [rid for rid in self._inflight if rid not in active]:
@@ -330,11 +396,12 @@ class JobRunner:
             else:
                 self._follow(run, job)
         self._studies()
+        self._clean_tmp()
 
     # ------------------------------------------------------------ runs
     def _submit(self, run: RunRecord) -> None:
         if run.cancel_requested:
-            self.registry.finish(run.id, "cancelled", reason="cancelled by request")
+            self._end(run.id, "cancelled", reason="cancelled by request")
             return
         if self.store.has(run.store_key):  # computed before (by this run before a crash, or another run)
             summary = self.store.summary(run.store_key)
@@ -352,11 +419,56 @@ class JobRunner:
         status = summary.get("status")
         if status in FINISHED:
             reason = summary.get("reason") if status == "diverged" else None
-            self.registry.finish(run_id, status, summary=summary, reason=reason)
+            self._end(run_id, status, summary=summary, reason=reason)
         elif status == "cancelled":
-            self.registry.finish(run_id, "cancelled", reason=summary.get("reason") or "cancelled")
+            self._end(run_id, "cancelled", reason=summary.get("reason") or "cancelled")
         else:
-            self.registry.finish(run_id, "failed", summary=summary, reason=f"unexpected run status {status!r}")
+            self._end(run_id, "failed", summary=summary, reason=f"unexpected run status {status!r}")
+
+    def _end(self, run_id: str, status: str, summary: dict | None = None, reason: str | None = None) -> bool:
+        """Finish a run in the registry (once), log it with its wall time, and schedule its tmp/ cleanup."""
+        if not self.registry.finish(run_id, status, summary=summary, reason=reason):
+            return False
+        self._started_logged.discard(run_id)
+        run = self.registry.get_run(run_id)
+        if run is None:
+            return True
+        if run.started_at and run.finished_at:
+            when = f" after {run.finished_at - run.started_at:.1f} s wall"
+        elif summary is not None and run.submissions == 0:
+            when = " from the store (computed before)"
+        else:
+            when = " before it started"
+        log.info("run %s (%s) %s%s%s", run.id, run.case_name, status, when,
+                 f": {reason}" if reason and status != "completed" else "")
+        self._cleanup.setdefault(run.store_key, time.time() + TMP_CLEANUP_MAX_WAIT_S)
+        return True
+
+    def _clean_tmp(self) -> None:
+        """Remove the tmp/ leftovers (work directories of stopped or killed attempts, checkpoint, progress file)
+        of runs that ended, once nothing computes their key (see TMP_BUSY_S)."""
+        if not self._cleanup:
+            return
+        now = time.time()
+        active = self.registry.active_keys()
+        for key, latest in list(self._cleanup.items()):
+            if key in active:  # another run of the same case owns these files now
+                self._cleanup.pop(key)
+                continue
+            try:
+                busy = now - self.store.progress_path(key).stat().st_mtime < TMP_BUSY_S
+            except OSError:
+                busy = False
+            if busy and now < latest:
+                continue
+            self._cleanup.pop(key)
+            try:
+                freed = self.store.discard_tmp(key)
+            except OSError as e:
+                log.warning("cannot remove the temporary files of %s: %s", key, e)
+                continue
+            if freed:
+                log.debug("removed %d bytes of temporary files of %s", freed, key)
 
     def _follow(self, run: RunRecord, job: _Inflight) -> None:
         fut = job.future
@@ -364,7 +476,7 @@ class JobRunner:
             job.cancelling = True
             fut.cancel()
             self._inflight.pop(run.id, None)
-            self.registry.finish(run.id, "cancelled", reason="cancelled by request")
+            self._end(run.id, "cancelled", reason="cancelled by request")
             return
         status = fut.status
         if status in ("finished", "error", "cancelled", "lost"):
@@ -401,6 +513,9 @@ class JobRunner:
                 duration = run.duration or float(info.get("duration") or 1.0)
                 self.registry.mark_running(run.id, t, t / duration if duration > 0 else 0.0)
                 job.started = True
+                if run.id not in self._started_logged:
+                    self._started_logged.add(run.id)
+                    log.info("run %s (%s) started: %g s of simulated time", run.id, run.case_name, run.duration)
 
     def _failed(self, run: RunRecord, exc: BaseException | None) -> None:
         reason = _reason(exc)
@@ -408,9 +523,7 @@ class JobRunner:
         if failures is None:
             return
         if failures > self.settings.max_retries:
-            self.registry.finish(run.id, "failed",
-                                 reason=f"{reason} (after {failures} attempt{'s' if failures != 1 else ''})")
-            log.warning("run %s failed: %s", run.id, reason)
+            self._end(run.id, "failed", reason=f"{reason} (after {failures} attempt{'s' if failures != 1 else ''})")
         else:
             log.info("run %s: attempt %d failed (%s); submitting it again", run.id, failures, reason)
 

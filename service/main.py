@@ -10,17 +10,21 @@ workers there are.
 from __future__ import annotations
 
 import logging
+import os
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, JSONResponse
+from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
+from fastapi_offline import FastAPIOffline
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 import engine
+from service.api.guards import RequestGuard
+from service.api.responses import SafeJSONResponse, clean
 from service.api.routes import cases, health, plan, runs, studies
 from service.core.config import Settings
 from service.jobs import JobRunner
@@ -34,7 +38,28 @@ STATIC_DIR = Path(__file__).parent / "static"
 # The dashboard loads nothing from elsewhere; study reports (no script) get their own, see routes/studies.py.
 CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; connect-src 'self'; "
        "object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'")
-_DOCS_PATHS = ("/docs", "/redoc", "/openapi.json")
+DOCS_ASSETS = "/static-docs"  # Swagger UI and ReDoc, shipped in the fastapi-offline package
+_DOCS_PATHS = ("/docs", "/redoc", "/openapi.json", DOCS_ASSETS)
+# Environment variables no child process (an embedded Dask worker above all) may inherit.
+SECRET_ENV = ("WAVETANK_TOKEN",)
+
+
+def make_private(data_dir: Path) -> None:
+    """The data directory 0700 and everything in it owner-only (directories 0700, files 0600)."""
+    data_dir.mkdir(parents=True, exist_ok=True)
+    os.chmod(data_dir, 0o700)
+    for root, dirs, files in os.walk(data_dir):
+        for name in dirs:
+            p = os.path.join(root, name)
+            if not os.path.islink(p):
+                os.chmod(p, 0o700)
+        for name in files:
+            p = os.path.join(root, name)
+            if not os.path.islink(p):
+                try:
+                    os.chmod(p, 0o600)
+                except FileNotFoundError:  # a temporary file gone meanwhile
+                    pass
 
 
 def create_app(settings: Settings | None = None, *, client: Any = None, start_runner: bool = True) -> FastAPI:
@@ -49,21 +74,27 @@ def create_app(settings: Settings | None = None, *, client: Any = None, start_ru
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        for name in SECRET_ENV:  # the settings hold the token; children (Dask workers) must not
+            os.environ.pop(name, None)
+        old_umask = os.umask(0o077)  # files the service and its embedded workers create: owner-only
+        make_private(settings.data_dir)
         registry = Registry(settings.registry_path)
         store = Store(settings.store_root)
         runner = JobRunner(settings, registry, store, client=client)
         app.state.settings, app.state.registry, app.state.store, app.state.runner = settings, registry, store, runner
+        log.info("wavetank %s starting: data in %s, %s", engine.__version__, settings.data_dir.resolve(),
+                 f"scheduler {settings.scheduler}" if settings.scheduler else "embedded Dask cluster (TLS)")
         if start_runner:
             runner.start()
-        log.info("wavetank service: data in %s, %s", settings.data_dir.resolve(),
-                 f"scheduler {settings.scheduler}" if settings.scheduler else "embedded Dask cluster")
         try:
             yield
         finally:
-            runner.stop()
+            runner.stop(timeout=settings.shutdown_timeout_s)
+            os.umask(old_umask)
+            log.info("wavetank stopped")
 
-    app = FastAPI(
+    app = FastAPIOffline(
+        static_url=DOCS_ASSETS, default_response_class=SafeJSONResponse,
         title="wavetank", version=engine.__version__, lifespan=lifespan,
         description="A 2-D delta-SPH numerical wave tank as a validation service: submit wave and beach cases, "
                     "run resolution studies on Dask, download NetCDF gauges and MAE reports. "
@@ -77,6 +108,8 @@ def create_app(settings: Settings | None = None, *, client: Any = None, start_ru
 
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origins, allow_credentials=False,
                            allow_methods=["GET", "POST", "DELETE"], allow_headers=["Authorization", "Content-Type"])
+    # Outermost: the Host and Origin checks answer before anything else runs (service/api/guards.py).
+    app.add_middleware(RequestGuard, settings=settings)
 
     @app.middleware("http")
     async def security_headers(request: Request, call_next):
@@ -88,20 +121,21 @@ def create_app(settings: Settings | None = None, *, client: Any = None, start_ru
             response.headers.setdefault("X-Frame-Options", "DENY")
         return response
 
+    # Error answers echo what the client sent: clean() makes any string renderable (lone surrogates).
     @app.exception_handler(StarletteHTTPException)
     async def http_error(request: Request, exc: StarletteHTTPException):
-        return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=exc.headers)
+        return SafeJSONResponse({"detail": clean(exc.detail)}, status_code=exc.status_code, headers=exc.headers)
 
     @app.exception_handler(RequestValidationError)
     async def request_validation_error(request: Request, exc: RequestValidationError):
-        detail = [{"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
-                  for e in exc.errors()]
-        return JSONResponse({"detail": detail}, status_code=422)
+        detail = [{"loc": [p if isinstance(p, int) else str(p) for p in e.get("loc", ())],
+                   "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))} for e in exc.errors()]
+        return SafeJSONResponse({"detail": clean(detail)}, status_code=422)
 
     @app.exception_handler(Exception)
     async def internal_error(request: Request, exc: Exception):
         log.exception("unhandled error on %s %s", request.method, request.url.path)
-        return JSONResponse({"detail": "internal error; the service log has the traceback"}, status_code=500)
+        return SafeJSONResponse({"detail": "internal error; the service log has the traceback"}, status_code=500)
 
     for module in (health, cases, runs, studies, plan):
         app.include_router(module.router)

@@ -14,6 +14,7 @@ synchronous=FULL: a 202 answer means the row is on disk.
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import time
 import uuid
@@ -53,6 +54,7 @@ CREATE TABLE IF NOT EXISTS runs (
     submissions      INTEGER NOT NULL DEFAULT 0,
     failures         INTEGER NOT NULL DEFAULT 0,
     completions      INTEGER NOT NULL DEFAULT 0,
+    executions       INTEGER NOT NULL DEFAULT 0,
     cancel_requested INTEGER NOT NULL DEFAULT 0,
     reason           TEXT,
     summary_json     TEXT,
@@ -106,6 +108,7 @@ class RunRecord:
     submissions: int
     failures: int
     completions: int
+    executions: int
     cancel_requested: bool
     reason: str | None
     summary: dict | None
@@ -169,8 +172,16 @@ class Registry:
                 for stmt in _SCHEMA.split(";"):
                     if stmt.strip():
                         conn.execute(stmt)
+                # a registry made before `executions` existed gets the column (0: counted by submissions)
+                cols = {r[1] for r in conn.execute("PRAGMA table_info(runs)").fetchall()}
+                if "executions" not in cols:
+                    conn.execute("ALTER TABLE runs ADD COLUMN executions INTEGER NOT NULL DEFAULT 0")
                 conn.execute("INSERT OR IGNORE INTO meta (key, value) VALUES ('schema_version', ?)",
                              (str(SCHEMA_VERSION),))
+            try:
+                os.chmod(self.path, 0o600)  # the registry holds every client's specs: owner-only
+            except OSError:
+                pass
         finally:
             conn.close()
 
@@ -290,6 +301,50 @@ class Registry:
         with self.write() as c:
             c.execute("UPDATE runs SET submissions = submissions + 1, updated_at = ? WHERE id = ? AND status IN"
                       " ('queued', 'running')", (time.time(), run_id))
+
+    def note_execution(self, run_id: str) -> bool:
+        """One more execution of an active run began on a worker (a Dask retry or reschedule included)."""
+        with self.write() as c:
+            cur = c.execute("UPDATE runs SET executions = executions + 1, updated_at = ? WHERE id = ? AND status IN"
+                            " ('queued', 'running')", (time.time(), run_id))
+            return cur.rowcount == 1
+
+    def key_in_use(self, store_key: str, exclude: tuple[str, ...] = (), active_only: bool = False) -> bool:
+        """True when a run other than those in `exclude` refers to store_key (an active one, with active_only)."""
+        marks = ", ".join("?" for _ in exclude)
+        clause = f" AND id NOT IN ({marks})" if exclude else ""
+        clause += " AND status IN ('queued', 'running')" if active_only else ""
+        with self.read() as c:
+            row = c.execute(f"SELECT 1 FROM runs WHERE store_key = ?{clause} LIMIT 1", (store_key, *exclude)).fetchone()
+        return row is not None
+
+    def active_keys(self) -> set[str]:
+        with self.read() as c:
+            return {r[0] for r in c.execute("SELECT store_key FROM runs WHERE status IN ('queued', 'running')")}
+
+    def delete_run(self, run_id: str) -> RunRecord | None:
+        """Delete a finished (terminal) run's row; returns it, or None when it is missing or still active."""
+        with self.write() as c:
+            row = c.execute("SELECT * FROM runs WHERE id = ? AND status NOT IN ('queued', 'running')",
+                            (run_id,)).fetchone()
+            if row is None:
+                return None
+            c.execute("DELETE FROM runs WHERE id = ?", (run_id,))
+        return RunRecord.from_row(row)
+
+    def delete_study(self, study_id: str) -> list[RunRecord] | None:
+        """Delete a finished study and its runs (none of them active); returns the runs, or None when the
+        study is missing or it or one of its runs is still active."""
+        with self.write() as c:
+            st = c.execute("SELECT status FROM studies WHERE id = ?", (study_id,)).fetchone()
+            if st is None or st[0] in ("queued", "running"):
+                return None
+            rows = c.execute("SELECT * FROM runs WHERE study_id = ?", (study_id,)).fetchall()
+            if any(r["status"] in ("queued", "running") for r in rows):
+                return None
+            c.execute("DELETE FROM runs WHERE study_id = ?", (study_id,))
+            c.execute("DELETE FROM studies WHERE id = ?", (study_id,))
+        return [RunRecord.from_row(r) for r in rows]
 
     def mark_running(self, run_id: str, sim_time: float = 0.0, progress: float = 0.0) -> bool:
         """queued -> running (or a progress update while running); False when the run is no longer active."""

@@ -30,6 +30,8 @@ from service.registry import Registry
 TOKEN = "test-token-" + "x" * 24
 TINY = {"duration": 0.2, "resolution.dx": 0.05}
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
+JSON = {"Content-Type": "application/json"}
+LOCAL = "http://127.0.0.1"  # in-process clients: a loopback Host header, as the service requires on loopback
 
 
 # ---------------------------------------------------------------- the live service
@@ -109,7 +111,7 @@ def offline(tmp_path_factory):
     """The app with its job runner off: input handling only, runs stay queued; no token."""
     data = tmp_path_factory.mktemp("offline")
     s = Settings(data_dir=data, max_particles=200_000, max_duration_s=60, max_queued_per_client=1000)
-    with TestClient(create_app(s, start_runner=False), raise_server_exceptions=False) as c:
+    with TestClient(create_app(s, start_runner=False), raise_server_exceptions=False, base_url=LOCAL) as c:
         c.data_dir = data
         yield c
 
@@ -332,19 +334,19 @@ def test_hostile_bodies_get_422(offline, raw):
 
 def test_large_bodies_get_413(offline):
     big = json.dumps({"case": "still-water", "set": {"name": "a" * 1_100_000}}).encode()
-    assert offline.post("/api/runs", content=big).status_code == 413
+    assert offline.post("/api/runs", content=big, headers=JSON).status_code == 413
 
     def chunks():  # no Content-Length: the limit holds while streaming
         for _ in range(300):
             yield b" " * 4096
 
-    assert offline.post("/api/runs", content=chunks()).status_code == 413
-    assert offline.post("/api/studies", content=big).status_code == 413
+    assert offline.post("/api/runs", content=chunks(), headers=JSON).status_code == 413
+    assert offline.post("/api/studies", content=big, headers=JSON).status_code == 413
 
 
 def test_limits_give_422_and_429(tmp_path):
     s = Settings(data_dir=tmp_path, max_particles=2000, max_duration_s=5, max_queued_per_client=2)
-    with TestClient(create_app(s, start_runner=False)) as c:
+    with TestClient(create_app(s, start_runner=False), base_url=LOCAL) as c:
         r = c.post("/api/runs", json={"case": "still-water", "set": {"resolution.dx": 0.01}})
         assert r.status_code == 422 and _loc(r) == ["body", "resolution", "dx"] and "limit" in r.json()["detail"][0]["msg"]
         r = c.post("/api/runs", json={"case": "still-water", "set": {"duration": 10}})

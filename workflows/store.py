@@ -230,9 +230,22 @@ class Store:
             shutil.rmtree(work, ignore_errors=True)
             self._clear_progress(key)
 
+    @staticmethod
+    def _make_private(d: Path) -> None:
+        """A run directory owner-only (0700, its files 0600) whatever the writer's umask: results may be
+        confidential, and the store is shared by the service, its workers and the CLI of one user."""
+        try:
+            os.chmod(d, 0o700)
+            for p in d.iterdir():
+                if p.is_file() and not p.is_symlink():
+                    os.chmod(p, 0o600)
+        except OSError:
+            pass  # best effort: a store on a file system without modes
+
     def _commit(self, key: str, work: Path, summary: dict) -> dict:
         """Rename a finished work directory into runs/<key>; another writer's whole run wins a race."""
         final = self.run_dir(key)
+        self._make_private(work)
         for _ in range(3):
             try:
                 os.rename(work, final)
@@ -261,6 +274,100 @@ class Store:
             except OSError:
                 pass
         return n
+
+    # ------------------------------------------------------ purge and gc
+    def purge(self, key: str) -> int:
+        """Remove stored run `key` and its leftovers in tmp/; returns the bytes freed (0: nothing was there).
+
+        The run directory is first renamed out of runs/ in one step, so a reader sees either the
+        whole run or none, never half of one."""
+        freed = 0
+        final = self.run_dir(key)
+        if final.exists():
+            self._make_dirs()
+            doomed = self.tmp_root / f"purge-{key}-{uuid.uuid4().hex[:8]}"
+            try:
+                os.rename(final, doomed)
+            except FileNotFoundError:
+                doomed = None
+            if doomed is not None:
+                freed += disk_usage(doomed)
+                shutil.rmtree(doomed, ignore_errors=True)
+        return freed + self.discard_tmp(key)
+
+    def discard_tmp(self, key: str) -> int:
+        """Remove what run `key` left in tmp/: work directories of stopped or killed attempts, its checkpoint
+        and its progress file; returns the bytes freed. Only for a key nothing is computing now."""
+        if not self.tmp_root.is_dir():
+            return 0
+        freed = 0
+        prefix = f"{key}-"
+        for p in list(self.tmp_root.iterdir()):
+            name = p.name
+            ours = (name.startswith(prefix) and len(name) == len(prefix) + 8) or name in (
+                f"{key}.checkpoint", f"{key}.progress.json") or name.startswith(f".{key}.progress.json.")
+            if not ours:
+                continue
+            freed += disk_usage(p)
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+            else:
+                p.unlink(missing_ok=True)
+        return freed
+
+    def finished_at(self, key: str) -> float | None:
+        """When run `key` was stored (its summary.json's modification time), or None."""
+        try:
+            return self.summary_path(key).stat().st_mtime
+        except OSError:
+            return None
+
+    def gc(self, older_than_s: float, keep: set[str] | frozenset[str] = frozenset(), dry_run: bool = False,
+           now: float | None = None) -> dict:
+        """Remove stored runs finished more than older_than_s ago (except the keys in `keep`) and anything in
+        tmp/ untouched for as long; returns {"runs": [keys], "tmp": n, "bytes": freed} (what would go with
+        dry_run)."""
+        import time
+
+        if not (older_than_s >= 0 and older_than_s < float("inf")):
+            raise ValueError(f"older_than_s must be finite and >= 0, not {older_than_s!r}")
+        now = time.time() if now is None else now
+        gone, freed = [], 0
+        if self.runs_root.is_dir():
+            for p in sorted(self.runs_root.iterdir()):
+                key = p.name
+                if key in keep:
+                    continue
+                t = self.finished_at(key)
+                if t is None:  # not a whole run (a stray directory): by its own age
+                    try:
+                        t = p.stat().st_mtime
+                    except OSError:
+                        continue
+                if now - t < older_than_s:
+                    continue
+                gone.append(key)
+                freed += disk_usage(p) if dry_run else self.purge(key)
+        n_tmp = 0
+        if self.tmp_root.is_dir():
+            for p in list(self.tmp_root.iterdir()):
+                if any(p.name.startswith(k) or p.name.startswith(f".{k}") for k in keep):
+                    continue
+                try:
+                    if now - p.stat().st_mtime < older_than_s:
+                        continue
+                except OSError:
+                    continue
+                n_tmp += 1
+                size = disk_usage(p)
+                if not dry_run:
+                    shutil.rmtree(p, ignore_errors=True) if p.is_dir() and not p.is_symlink() else p.unlink(missing_ok=True)
+                freed += size
+        return {"runs": gone, "tmp": n_tmp, "bytes": freed}
+
+    def usage(self) -> dict:
+        """Disk use of the store: {"bytes", "runs", "tmp_bytes"} (bytes counted as allocated blocks)."""
+        return {"bytes": disk_usage(self.root), "runs": len(self.keys()), "tmp_bytes": disk_usage(self.tmp_root)}
 
     # --------------------------------------------------------------- ingest
     def read_files(self, key: str) -> dict[str, bytes]:
@@ -319,3 +426,22 @@ class Store:
             return True
         finally:
             shutil.rmtree(work, ignore_errors=True)
+
+
+def disk_usage(path: str | Path) -> int:
+    """Bytes a file or a directory tree takes on disk (allocated blocks; symlinks not followed); 0 if gone."""
+    total = 0
+    stack = [str(path)]
+    while stack:
+        p = stack.pop()
+        try:
+            st = os.lstat(p)
+        except OSError:
+            continue
+        total += getattr(st, "st_blocks", 0) * 512 or st.st_size
+        if os.path.isdir(p) and not os.path.islink(p):
+            try:
+                stack.extend(e.path for e in os.scandir(p))
+            except OSError:
+                pass
+    return total

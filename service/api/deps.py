@@ -13,11 +13,13 @@ import hmac
 import json
 import math
 import re
+import types
+import typing
 from dataclasses import dataclass
 from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Query, Request
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from engine.case import CaseSpec, estimate_particles
 from engine.cases import BUILTIN, builtin_case
@@ -27,7 +29,7 @@ from service.registry import Registry
 from workflows.store import Store
 
 MAX_OVERRIDES = 64
-_KEY_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}(\.[A-Za-z_][A-Za-z0-9_]{0,63}){0,7}$")
+_KEY_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}(\.[A-Za-z_][A-Za-z0-9_]{0,63}){0,7}")  # fullmatch only
 _LEADING_FIELD = re.compile(r"^([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)*): ")
 _UNKNOWN_KEY = re.compile(r"^unknown key '([^']{1,64})'")
 
@@ -129,8 +131,46 @@ def _check_depth(data: Any, max_depth: int) -> None:
             stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
 
 
+def _is_json_media_type(value: str | None) -> bool:
+    media = (value or "").split(";", 1)[0].strip().lower()
+    return media == "application/json" or (media.startswith("application/") and media.endswith("+json"))
+
+
+def _not_unicode(s: str) -> bool:
+    try:
+        s.encode("utf-8")
+        return False
+    except UnicodeEncodeError:
+        return True
+
+
+def _lone_surrogate_at(data: Any) -> list | None:
+    """Where the parsed body holds a string that is not Unicode text (a lone surrogate such as "\\ud800",
+    which JSON's escapes allow): the path to it, or None."""
+    stack: list[tuple[Any, list]] = [(data, [])]
+    while stack:
+        node, path = stack.pop()
+        if isinstance(node, str):
+            if _not_unicode(node):
+                return path
+        elif isinstance(node, dict):
+            for k, v in node.items():
+                if _not_unicode(k):
+                    return [*path, k]
+                stack.append((v, [*path, k]))
+        elif isinstance(node, list):
+            stack.extend((v, [*path, i]) for i, v in enumerate(node))
+    return None
+
+
 async def json_body(request: Request, settings: SettingsDep) -> Any:
-    """The request body as JSON, within the service's limits (413 / 422 otherwise)."""
+    """The request body as JSON, within the service's limits (415 / 413 / 422 otherwise).
+
+    Content-Type must be application/json: a browser form or a `text/plain` fetch from another site
+    (a "simple" request, sent without a CORS preflight) is refused before the body is read.
+    """
+    if not _is_json_media_type(request.headers.get("content-type")):
+        raise HTTPException(status_code=415, detail="Content-Type must be application/json")
     limit = settings.max_body_bytes
     declared = request.headers.get("content-length")
     if declared is not None:
@@ -164,6 +204,11 @@ async def json_body(request: Request, settings: SettingsDep) -> Any:
         _check_depth(data, settings.max_json_depth)
     except ValueError as e:
         raise unprocessable([], f"JSON {e}", "json_invalid") from None
+    bad = _lone_surrogate_at(data)
+    if bad is not None:  # the answer names it with the surrogate escaped (service.api.responses.clean)
+        loc = [str(p)[:64] if isinstance(p, str) else p for p in bad[:8]]
+        raise unprocessable(loc, "a string with a lone surrogate (\\ud800-\\udfff) is not Unicode text",
+                            "string_unicode")
     return data
 
 
@@ -236,15 +281,91 @@ def case_data(body: Any, allowed_extra: tuple[str, ...] = ()) -> tuple[dict, lis
     if len(overrides) > MAX_OVERRIDES:
         raise unprocessable(["set"], f"at most {MAX_OVERRIDES} overrides")
     for key, value in overrides.items():
-        if not _KEY_RE.match(key):
+        if not isinstance(key, str) or not _KEY_RE.fullmatch(key):
             raise unprocessable(["set", key[:64]], "not a dotted case key such as resolution.dx")
         _set_dotted(data, key, value, ["set", key])
     return data, []
 
 
+# ------------------------------------------------------------------ strict types
+
+def _check_value(ann: Any, value: Any, loc: list) -> list[dict]:
+    """Type errors of value against a field annotation: a number field takes neither a boolean nor a
+    string ("duration": true is not 1 s, "1e3" is not 1000), a boolean field only true or false.
+    Everything else is left to pydantic."""
+    origin = typing.get_origin(ann)
+    if origin is Annotated:
+        return _check_value(typing.get_args(ann)[0], value, loc)
+    if origin in (typing.Union, types.UnionType):
+        if value is None:
+            return []
+        args = [a for a in typing.get_args(ann) if a is not type(None)]
+        return _check_value(args[0], value, loc) if len(args) == 1 else []
+    if ann in (float, int):
+        if isinstance(value, bool):
+            return [{"loc": loc, "msg": f"must be a number, not a boolean ({str(value).lower()})", "type": "float_type"}]
+        if isinstance(value, str):
+            return [{"loc": loc, "msg": f"must be a number, not a string ({value[:40]!r})", "type": "float_type"}]
+        return []
+    if ann is bool:
+        if not isinstance(value, bool):
+            return [{"loc": loc, "msg": "must be true or false", "type": "bool_type"}]
+        return []
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return strict_type_errors(ann, value, loc) if isinstance(value, dict) else []
+    if origin in (list, tuple) and isinstance(value, list):
+        args = typing.get_args(ann)
+        out = []
+        for i, item in enumerate(value[:1000]):
+            if origin is tuple and (not args or (len(args) == 2 and args[1] is Ellipsis)):
+                item_ann = args[0] if args else Any
+            elif origin is tuple:
+                if i >= len(args):
+                    break
+                item_ann = args[i]
+            else:
+                item_ann = args[0] if args else Any
+            out.extend(_check_value(item_ann, item, [*loc, i]))
+        return out
+    return []
+
+
+def strict_type_errors(model: type[BaseModel], data: Any, loc: list | None = None) -> list[dict]:
+    """Every strict-type error in a dict meant for `model` (see _check_value), as 422 detail items."""
+    if not isinstance(data, dict):
+        return []
+    out = []
+    for key, value in data.items():
+        field = model.model_fields.get(key) if isinstance(key, str) else None
+        if field is not None:
+            out.extend(_check_value(field.annotation, value, [*(loc or []), key]))
+    return out
+
+
+def annotation_at(model: type[BaseModel], dotted: str) -> Any:
+    """The annotation of a dotted field of model ('numerics.cfl' -> float), or None if there is no such field."""
+    ann: Any = model
+    for part in dotted.split("."):
+        while typing.get_origin(ann) in (typing.Union, types.UnionType, Annotated):
+            args = [a for a in typing.get_args(ann) if a is not type(None)]
+            ann = args[0] if typing.get_origin(ann) is Annotated or len(args) == 1 else None
+        if not (isinstance(ann, type) and issubclass(ann, BaseModel)) or part not in ann.model_fields:
+            return None
+        ann = ann.model_fields[part].annotation
+    return ann
+
+
+def raise_type_errors(errors: list[dict], prefix: tuple = ("body",)) -> None:
+    if errors:
+        raise HTTPException(status_code=422, detail=[{**e, "loc": [*prefix, *e["loc"]]} for e in errors[:10]])
+
+
 def validate_case(data: dict, loc_prefix: list | None = None) -> CaseSpec:
-    """CaseSpec.model_validate with its errors as 422 details; any other failure is a 422 too, never a 500."""
+    """CaseSpec.model_validate with its errors as 422 details; any other failure is a 422 too, never a 500.
+
+    Types are strict first (strict_type_errors): a boolean or a string is not a number."""
     prefix = ("body", *(loc_prefix or []))
+    raise_type_errors(strict_type_errors(CaseSpec, data), prefix)
     try:
         return CaseSpec.model_validate(data)
     except ValidationError as e:
@@ -254,8 +375,25 @@ def validate_case(data: dict, loc_prefix: list | None = None) -> CaseSpec:
                                                       "type": "value_error"}]) from None
 
 
+def run_cost(spec: CaseSpec) -> dict:
+    """What a run will cost, estimated before it runs: particles, time steps, particle-steps, output samples.
+
+    steps = duration / dt, dt the case's fixed numerics.dt or cfl h / c0 (workflows.planner.step_estimate);
+    output samples = (gauges + probes) x (gauge_rate_hz x duration + 1).
+    """
+    from workflows.planner import step_estimate
+
+    n = estimate_particles(spec)
+    _, steps = step_estimate(spec)
+    times = math.floor(spec.output.gauge_rate_hz * spec.duration) + 1
+    return {"particles": n, "steps": steps, "particle_steps": float(n) * float(steps),
+            "output_samples": (len(spec.gauges) + len(spec.probes)) * times}
+
+
 def check_limits(spec: CaseSpec, settings: Settings, loc_prefix: list | None = None) -> int:
-    """The service's per-run limits (422 beyond them); returns the particle estimate."""
+    """The service's per-run limits (422 beyond them): particles, duration, particle-steps, output samples.
+
+    Returns the particle estimate."""
     prefix = list(loc_prefix or [])
     try:
         n = estimate_particles(spec)
@@ -269,6 +407,23 @@ def check_limits(spec: CaseSpec, settings: Settings, loc_prefix: list | None = N
         raise unprocessable([*prefix, "duration"],
                             f"{spec.duration:g} s of simulated time exceeds this service's limit of "
                             f"{settings.max_duration_s:g} s", "limit_exceeded")
+    try:
+        cost = run_cost(spec)
+    except (ValueError, ArithmeticError) as e:
+        raise unprocessable([*prefix, "resolution", "dx"], f"cannot estimate the run's cost: {e}") from None
+    if cost["particle_steps"] > settings.max_particle_steps:
+        field = ["numerics", "dt"] if spec.numerics.dt is not None else ["resolution", "dx"]
+        raise unprocessable([*prefix, *field],
+                            f"estimated {cost['particle_steps']:.3g} particle-steps ({cost['particles']:,} particles x "
+                            f"{cost['steps']:,} time steps) exceeds this service's limit of "
+                            f"{settings.max_particle_steps:.3g}; use a coarser dx, a shorter duration"
+                            + (" or a larger numerics.dt" if spec.numerics.dt is not None else ""), "limit_exceeded")
+    if cost["output_samples"] > settings.max_output_samples:
+        raise unprocessable([*prefix, "output", "gauge_rate_hz"],
+                            f"estimated {cost['output_samples']:,} output samples ({len(spec.gauges)} gauges + "
+                            f"{len(spec.probes)} probes x {spec.output.gauge_rate_hz:g} Hz x {spec.duration:g} s) "
+                            f"exceeds this service's limit of {settings.max_output_samples:,}; use fewer gauges or "
+                            "probes, a lower output.gauge_rate_hz or a shorter duration", "limit_exceeded")
     return n
 
 

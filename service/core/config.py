@@ -50,8 +50,19 @@ class Settings(BaseSettings):
     max_json_depth: int = Field(32, ge=4, description="request bodies nested deeper than this get 422")
     max_retries: int = Field(2, ge=0, le=10, description="a run that raises is re-submitted this many times, then failed")
     poll_interval_s: float = Field(0.5, gt=0, le=10)
+    shutdown_timeout_s: float = Field(3.0, gt=0, le=60, description="longest wait for the job runner and the Dask "
+                                                                    "client to stop on shutdown")
     cors_origins: Annotated[list[str], NoDecode] = Field(
         default_factory=list, description="origins allowed by CORS (comma-separated); empty: CORS off")
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="Host header names accepted besides loopback (comma-separated), "
+                                          "e.g. the name a reverse proxy forwards")
+    max_particle_steps: float = Field(1e10, gt=0, le=1e15, allow_inf_nan=False,
+                                      description="largest estimated particles x time steps per run")
+    max_output_samples: int = Field(10_000_000, ge=1, description="largest estimated (gauges + probes) x output "
+                                                                  "times per run")
+    allow_insecure_scheduler: bool = Field(
+        False, description="accept a plain tcp:// external scheduler that is not on loopback (no TLS)")
 
     @field_validator("token", mode="before")
     @classmethod
@@ -67,7 +78,7 @@ class Settings(BaseSettings):
             return None
         return v
 
-    @field_validator("cors_origins", mode="before")
+    @field_validator("cors_origins", "allowed_hosts", mode="before")
     @classmethod
     def _split_origins(cls, v):
         if isinstance(v, str):
@@ -85,6 +96,12 @@ class Settings(BaseSettings):
                 raise ValueError(f"WAVETANK_TOKEN must be at least {MIN_TOKEN_LENGTH} characters when binding {self.host}")
         if "*" in self.cors_origins and self.token is not None:
             raise ValueError("cors_origins: '*' is not allowed together with a token; list the origins")
+        if self.scheduler is not None and not self.allow_insecure_scheduler and not self.scheduler.endswith(".json"):
+            from workflows.cluster import insecure_scheduler_reason
+
+            reason = insecure_scheduler_reason(self.scheduler)
+            if reason:
+                raise ValueError(reason)
         return self
 
     # ------------------------------------------------------------- derived paths

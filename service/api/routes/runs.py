@@ -30,6 +30,7 @@ from service.api.deps import (
     too_many_queued,
 )
 from service.registry import ACTIVE, FINISHED, RUN_STATUSES, NewRun, Registry, RunRecord
+from workflows.store import Store
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
@@ -67,13 +68,23 @@ class RunPublic(BaseModel):
     duration: float
     dx: float | None = Field(description="the run's dx0 (m)")
     particles_est: int = Field(description="fluid particles estimated before the run (ghosts not counted)")
-    attempts: int = Field(description="times the run was handed to Dask")
+    attempts: int = Field(description="times the run was executed on a worker, Dask's own retries and reschedules "
+                                      "included (at least the times it was handed to Dask)")
     failures: int
     cancel_requested: bool
     reason: str | None
     study_id: str | None
     summary: dict | None = Field(description="the run's summary.json once it is completed or diverged")
     spec: dict | None = None
+
+
+class Purged(BaseModel):
+    id: str
+    purged: bool = Field(description="the row is deleted: GET on the id is 404 from now on")
+    store_key: str
+    store_freed: bool = Field(description="the results were removed from the store (false: other runs on record "
+                                          "share them, or they were gone already)")
+    bytes_freed: int
 
 
 class RunList(BaseModel):
@@ -95,7 +106,7 @@ def run_public(r: RunRecord, with_spec: bool = False) -> RunPublic:
         updated_at=iso(r.updated_at), started_at=iso(r.started_at), finished_at=iso(r.finished_at),
         progress=round(r.progress, 4), sim_time=r.sim_time, duration=r.duration,
         dx=(r.spec.get("resolution") or {}).get("dx"), particles_est=r.particles_est,
-        attempts=r.submissions, failures=r.failures, cancel_requested=r.cancel_requested, reason=r.reason,
+        attempts=max(r.submissions, r.executions), failures=r.failures, cancel_requested=r.cancel_requested, reason=r.reason,
         study_id=r.study_id, summary=r.summary if r.status in FINISHED else None,
         spec=r.spec if with_spec else None)
 
@@ -216,12 +227,43 @@ async def get_series(run_id: str, registry: RegistryDep, store: StoreDep) -> JSO
     return JSONResponse({"id": run.id, "case": run.case_name, **data})
 
 
+def purge_keys(registry: Registry, store: Store, keys: set[str], runner=None) -> tuple[set[str], int]:
+    """Remove from the store each key no run on record refers to any more; (keys removed, bytes freed)."""
+    from service.api.routes.health import forget_usage
+
+    forget_usage()
+    freed_keys, freed = set(), 0
+    for key in keys:
+        if registry.key_in_use(key):
+            continue
+        n = store.purge(key)
+        if n or not store.has(key):
+            freed_keys.add(key)
+        freed += n
+    return freed_keys, freed
+
+
 @router.delete("/{run_id}", status_code=202, response_model=RunPublic, dependencies=[AuthDep],
-               responses={401: {"description": "missing or invalid bearer token"}, 404: {"description": "no such run"},
-                          409: {"description": "already finished"}})
-def cancel_run(run_id: str, registry: RegistryDep, runner: RunnerDep) -> RunPublic:
-    """Cancel a queued run (at once) or a running one (its worker stops within about a second)."""
+               responses={200: {"model": Purged, "description": "purged (purge=true)"},
+                          401: {"description": "missing or invalid bearer token"}, 404: {"description": "no such run"},
+                          409: {"description": "already finished (cancel), or still active (purge)"}})
+def cancel_run(run_id: str, registry: RegistryDep, runner: RunnerDep, store: StoreDep,
+               purge: bool = Query(False, description="delete a finished run and free its results in the store")):
+    """Cancel a queued run (at once) or a running one (its worker stops within about a second).
+
+    With `purge=true`, a finished run (completed, diverged, failed or cancelled) is deleted instead: its
+    row, and its results in the store unless another run on record shares them (200)."""
     run = find_run(registry, run_id)
+    if purge:
+        if run.status in ACTIVE:
+            raise HTTPException(status_code=409, detail=f"run {run.id} is {run.status}: cancel it first, then purge")
+        gone = registry.delete_run(run.id)
+        if gone is None:  # it became active again meanwhile? (it cannot; or it was purged by another request)
+            raise HTTPException(status_code=404, detail="no run with this id")
+        freed_keys, freed = purge_keys(registry, store, {gone.store_key})
+        return JSONResponse(Purged(id=gone.id, purged=True, store_key=gone.store_key,
+                                   store_freed=gone.store_key in freed_keys, bytes_freed=freed).model_dump(),
+                            status_code=200)
     if run.status not in ACTIVE:
         raise HTTPException(status_code=409, detail=f"run {run.id} is already {run.status}")
     rec = registry.request_cancel(run.id)

@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import math
 import re
+import shutil
 from typing import Any
 
-from fastapi import APIRouter, HTTPException
-from fastapi.responses import FileResponse
-from pydantic import ValidationError
+from fastapi import APIRouter, HTTPException, Query
+from fastapi.responses import FileResponse, JSONResponse
+from pydantic import BaseModel, Field, ValidationError
 
-from engine.case import NAME_PATTERN
+from engine.case import NAME_PATTERN, CaseSpec
 from engine.cases import BUILTIN
 from service.api.deps import (
     AuthDep,
@@ -29,14 +30,18 @@ from service.api.deps import (
     RunnerDep,
     SettingsDep,
     StoreDep,
+    annotation_at,
     check_limits,
+    raise_type_errors,
+    strict_type_errors,
     too_many_queued,
     unprocessable,
     validation_detail,
 )
-from service.api.routes.runs import ID_RE, iso, run_public
+from service.api.routes.runs import ID_RE, iso, purge_keys, run_public
 from service.jobs import json_safe, report_dir
 from service.registry import ACTIVE, RUN_STATUSES, NewRun, Registry, RunRecord, StudyRecord
+from workflows.store import disk_usage
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
 
@@ -65,13 +70,39 @@ def _campaign_from_body(body: Any):
         base = body["case"] if isinstance(body["case"], str) else str(body["case"].get("name", "case")) \
             if isinstance(body["case"], dict) else "case"
         name = f"{base}-study"
-        body = {**body, "name": name if NAME_RE.match(name) else "study"}
+        body = {**body, "name": name if NAME_RE.fullmatch(name) else "study"}
+    raise_type_errors(_study_type_errors(body))
     try:
         return CampaignSpec.model_validate(body)
     except ValidationError as e:
         raise HTTPException(status_code=422, detail=validation_detail(e)) from None
     except (ValueError, TypeError, ArithmeticError, RecursionError) as e:
         raise unprocessable([], f"invalid study: {str(e)[:300]}") from None
+
+
+def _study_type_errors(body: dict) -> list[dict]:
+    """Strict types of a study body (as deps.validate_case for a run): the case spec, each `set`
+    override and `grid` value against its case field, and every dx, are numbers only where numbers go."""
+    from service.api.deps import _check_value
+
+    errors = []
+    if isinstance(body.get("case"), dict):
+        errors += strict_type_errors(CaseSpec, body["case"], ["case"])
+    if isinstance(body.get("set"), dict):
+        for key, value in body["set"].items():
+            ann = annotation_at(CaseSpec, key) if isinstance(key, str) else None
+            if ann is not None:
+                errors += _check_value(ann, value, ["set", key])
+    if isinstance(body.get("grid"), dict):
+        for key, values in body["grid"].items():
+            ann = annotation_at(CaseSpec, key) if isinstance(key, str) else None
+            if ann is not None and isinstance(values, list):
+                for i, value in enumerate(values[:1000]):
+                    errors += _check_value(ann, value, ["grid", key, i])
+    if isinstance(body.get("dx"), list):
+        for i, value in enumerate(body["dx"][:1000]):
+            errors += _check_value(float, value, ["dx", i])
+    return errors
 
 
 def _expand(campaign, settings) -> list[tuple[dict, Any, int]]:
@@ -262,12 +293,36 @@ def get_figure(study_id: str, name: str, registry: RegistryDep, settings: Settin
     return FileResponse(path, media_type="image/svg+xml", headers={"Content-Security-Policy": SVG_CSP})
 
 
+class StudyPurged(BaseModel):
+    id: str
+    purged: bool
+    runs: list[str] = Field(description="the study's runs, deleted with it")
+    store_freed: list[str] = Field(description="store keys whose results were removed (others are shared)")
+    bytes_freed: int
+
+
 @router.delete("/{study_id}", status_code=202, dependencies=[AuthDep],
-               responses={401: {"description": "missing or invalid bearer token"}, 404: {"description": "no such study"},
-                          409: {"description": "already finished"}})
-def cancel_study(study_id: str, registry: RegistryDep, runner: RunnerDep, settings: SettingsDep) -> dict:
-    """Cancel a study and its queued and running runs."""
+               responses={200: {"model": StudyPurged, "description": "purged (purge=true)"},
+                          401: {"description": "missing or invalid bearer token"}, 404: {"description": "no such study"},
+                          409: {"description": "already finished (cancel), or still active (purge)"}})
+def cancel_study(study_id: str, registry: RegistryDep, runner: RunnerDep, settings: SettingsDep, store: StoreDep,
+                 purge: bool = Query(False, description="delete a finished study, its runs, report and results")):
+    """Cancel a study and its queued and running runs.
+
+    With `purge=true`, a finished study is deleted instead: its row, its runs, its report directory, and
+    their results in the store unless other runs on record share them (200)."""
     study = find_study(registry, study_id)
+    if purge:
+        runs = registry.delete_study(study.id)
+        if runs is None:
+            raise HTTPException(status_code=409, detail=f"study {study.id} is {study.status} or has active runs: "
+                                                        "cancel it first, then purge")
+        d = report_dir(settings, study.id)
+        freed = disk_usage(d)
+        shutil.rmtree(d, ignore_errors=True)
+        freed_keys, n = purge_keys(registry, store, {r.store_key for r in runs})
+        return JSONResponse(StudyPurged(id=study.id, purged=True, runs=[r.id for r in runs],
+                                        store_freed=sorted(freed_keys), bytes_freed=freed + n).model_dump())
     if study.status not in ACTIVE:
         raise HTTPException(status_code=409, detail=f"study {study.id} is already {study.status}")
     registry.cancel_study(study.id)
