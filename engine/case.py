@@ -25,7 +25,9 @@ from pydantic import (
     model_validator,
 )
 
+from engine.kernels.smoothing import KERNEL_IDS, support_radius
 from engine.waves.stokes import G, check_wave, wavenumber
+from engine.waves.theory import resolve_theory
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$"
 _NAME_RE = re.compile(NAME_PATTERN)
@@ -60,7 +62,10 @@ class _Strict(BaseModel):
 
 
 class WaveSpec(_Strict):
-    theory: Literal["stokes2", "airy", "stream_function"] = "stokes2"
+    theory: Literal["auto", "airy", "stokes2", "stream_function"] = Field(
+        "auto", description="wave theory of the generated wave and of the gauges' reference: airy, stokes2, "
+        "stream_function (Rienecker-Fenton), or auto: the lowest order within 1 % of H in surface and 0.25 % "
+        "in celerity of the stream function for this H, T, d (summary.json's wave_theory says which and why)")
     height: PosFloat = 0.1
     period: PosFloat = 1.2
     ramp_periods: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 2.0
@@ -248,7 +253,8 @@ class CaseSpec(_Strict):
                     f"(>= {GOOD_HEIGHT_OVER_DX:g} for accuracy; use dx <= {H / GOOD_HEIGHT_OVER_DX:g})"
                 )
             try:
-                check_wave(H, self.wave.period, d, self.wave.theory, self.allow_outside_validity)
+                theory = resolve_theory(self.wave.theory, H, self.wave.period, d)
+                check_wave(H, self.wave.period, d, theory, self.allow_outside_validity)
             except ValueError as e:
                 raise ValueError(f"wave: {e}") from None
         if self.scene == "beach" and self.beach is None:
@@ -291,8 +297,9 @@ def case_warnings(spec: CaseSpec) -> list[str]:
         ratio = spec.wave.height / spec.resolution.dx
         if ratio < GOOD_HEIGHT_OVER_DX:
             out.append(f"wave.height/dx = {ratio:.1f} < {GOOD_HEIGHT_OVER_DX:g}: coarse, expect a large amplitude error")
-        out += check_wave(spec.wave.height, spec.wave.period, spec.water_depth, spec.wave.theory,
-                          spec.allow_outside_validity)
+        w = spec.wave
+        out += check_wave(w.height, w.period, spec.water_depth,
+                          resolve_theory(w.theory, w.height, w.period, spec.water_depth), spec.allow_outside_validity)
     return out
 
 
@@ -333,15 +340,28 @@ class Layout:
     depth: float
     beach_top_z: float | None
 
+    open_width: float = 0.0  # width of each open zone (m), 0 when the scene has none
+
     def depth_at(self, x: float) -> float:
         if self.toe_x is None or x <= self.toe_x:
             return self.depth
         return max(self.depth - (x - self.toe_x) * self.slope, 0.0)
 
 
+MIN_OPEN_LAYERS = 4  # method.md section 4: an open zone of at least four particle layers
+
+
+def open_zone_layers(spec: CaseSpec) -> int:
+    """Particle layers of an open zone: enough to fill the kernel support of a fluid particle at the
+    boundary (ceil(r_c / dx0): 4 for the Gaussian's 3h at h = 1.2 dx0, 6 at h = 2 dx0), at least 4."""
+    h = spec.resolution.h_over_dx * spec.resolution.dx
+    rc = support_radius(KERNEL_IDS[spec.numerics.kernel], h)
+    return max(MIN_OPEN_LAYERS, math.ceil(rc / spec.resolution.dx - 1e-9))
+
+
 def layout(spec: CaseSpec) -> Layout:
     d, dx = spec.water_depth, spec.resolution.dx
-    open_w = 4 * dx
+    open_w = open_zone_layers(spec) * dx
     if spec.scene == "still_water":
         L = float(spec.tank.length)
         if spec.beach is not None:
@@ -362,7 +382,7 @@ def layout(spec: CaseSpec) -> Layout:
         return Layout(
             L, wl, lr, inflow_open, inflow_open, not inflow_open, not inflow_open,
             lr, L - lr, -open_w if inflow_open else 0.0, L + open_w if inflow_open else L,
-            None, None, d, None,
+            None, None, d, None, open_w if inflow_open else 0.0,
         )
     # beach: [open | R1 | toe_distance | slope up to above the run-up]
     beach = spec.beach
@@ -370,7 +390,7 @@ def layout(spec: CaseSpec) -> Layout:
     top_z = max(3.0 * spec.wave.height, 0.3 * d)  # crest of the slope above still water
     L = toe + (d + top_z) / beach.slope
     return Layout(
-        L, wl, lr, True, False, False, False, lr, L, -open_w, L, toe, beach.slope, d, top_z
+        L, wl, lr, True, False, False, False, lr, L, -open_w, L, toe, beach.slope, d, top_z, open_w
     )
 
 

@@ -57,10 +57,10 @@ def bin_particles(x, z, n, x_lo, z_lo, inv_cell, ncx, ncz, cell_id, cell_start, 
 
 
 @njit(parallel=True, cache=True)
-def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_start, sorted_idx,
+def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_mask, cell_start, sorted_idx,
                x_lo, z_lo, inv_cell, ncx, ncz, rc2, exclude_self, half, wall_kind, ordered, nbr, nnb):
     """For each query point q in [q_first, q_last): the particles j within rc with
-    kind[j] != skip_kind and (keep_kind < 0 or kind[j] == keep_kind).
+    kind[j] != skip_kind and bit kind[j] + 1 of keep_mask set (kind_mask; -1 keeps every kind).
 
     half: the queries are the particles themselves and each pair is listed once, in the row
     of its lower index (j > q), wall-wall pairs left out (symmetric pair evaluation).
@@ -87,7 +87,7 @@ def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_s
                     continue
                 for k in range(cell_start[c], cell_start[c + 1]):
                     j = uid(sorted_idx[k])
-                    if kind[j] == skip_kind or (keep_kind >= 0 and kind[j] != keep_kind):
+                    if kind[j] == skip_kind or not (keep_mask >> (kind[j] + 1)) & 1:
                         continue
                     if exclude_self and j == q:
                         continue
@@ -102,6 +102,13 @@ def build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, cell_s
         nnb[q] = cnt
 
 
+def kind_mask(kinds) -> int:
+    """build_list's keep_mask for particle kinds (ints >= -1): bit k + 1 for kind k; -1 for every kind."""
+    if isinstance(kinds, int):
+        kinds = () if kinds < 0 else (kinds,)
+    return -1 if not kinds else sum(1 << (int(k) + 1) for k in set(kinds))
+
+
 class NeighborList:
     """Owns the fixed-width neighbour table and grows it when a row overflows."""
 
@@ -110,12 +117,15 @@ class NeighborList:
         self.nnb = np.zeros(capacity, dtype=np.int32)
 
     def build(self, qx, qz, q_first, q_last, x, z, kind, skip_kind, grid: CellGrid, sorted_idx, rc, exclude_self,
-              keep_kind: int = -1, half: bool = False, wall_kind: int = 1, ordered: bool = False):
+              keep_kind: int | tuple[int, ...] = -1, half: bool = False, wall_kind: int = 1,
+              ordered: bool = False):
+        """keep_kind: a kind or a tuple of kinds to list alone (-1: every kind but skip_kind)."""
+        keep_mask = kind_mask(keep_kind)
         if self.nbr.shape[0] < qx.shape[0]:
             self.nbr = np.zeros((qx.shape[0], self.nbr.shape[1]), dtype=np.int32)
             self.nnb = np.zeros(qx.shape[0], dtype=np.int32)
         while True:
-            build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_kind, grid.cell_start, sorted_idx,
+            build_list(qx, qz, q_first, q_last, x, z, kind, skip_kind, keep_mask, grid.cell_start, sorted_idx,
                        grid.x_lo, grid.z_lo, 1.0 / grid.cell, grid.ncx, grid.ncz, rc * rc, exclude_self,
                        half, wall_kind, ordered, self.nbr, self.nnb)
             most = int(self.nnb[q_first:q_last].max()) if q_last > q_first else 0

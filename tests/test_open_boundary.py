@@ -238,3 +238,57 @@ def test_relaxation_blends_towards_the_theory_velocity(theory, t):
     assert np.array_equal(P.u[s][~inside], u0[~inside])
     # the blend moved the zone's particles (a test of something)
     assert np.abs(P.u[s][inside] - u0[inside]).max() > 1e-3
+
+
+@pytest.mark.parametrize("dx", [0.04, 0.03])
+def test_refill_sites_and_masses_follow_the_lattice_when_depth_is_not_a_whole_number_of_dx(dx):
+    """d / dx0 = 12.5 and 16.7: the lattice's rows are sz = d / round(d / dx0) apart; every site the
+    refill fills lies on a lattice row and weighs what a lattice particle at that pressure weighs."""
+    spec = builtin_spec("paper-stokes", {"resolution.dx": dx, "duration": 0.5})
+    sim = Simulation(spec)
+    sc, b, P = sim.scene, sim.boundary, sim.P
+    d = spec.water_depth
+    assert sc.sz == pytest.approx(d / round(d / dx)) and sc.sz != pytest.approx(dx)
+    rows = -d + (np.arange(b.z_sites.size) + 0.5) * sc.sz
+    assert np.allclose(b.z_sites, rows)
+    mobile = slice(P.ng, P.n)
+    lattice_vol = (P.m[mobile] / P.rho[mobile])[0]
+    assert lattice_vol == pytest.approx(sc.sx * sc.sz, rel=1e-12)
+    n0 = P.n
+    outer = b.outer_x[0]
+    gone = (P.kind[:P.n] == 2) & (np.abs(P.x[:P.n] - outer) < 1e-9)
+    P.kind[np.flatnonzero(gone)] = -1  # empty the inflow's outer column, then refill it
+    b._refill(0.0)
+    new = slice(n0, P.n)
+    assert P.n - n0 == int(gone.sum())
+    assert np.allclose(P.z[new], P.z[np.flatnonzero(gone)][np.argsort(P.z[np.flatnonzero(gone)])])
+    assert np.allclose(P.m[new] / P.rho[new], sc.sx * sc.sz, rtol=1e-12)
+
+
+@pytest.mark.parametrize("h_over_dx, layers", [(1.2, 4), (1.5, 5), (2.0, 6)])
+def test_open_zone_is_as_wide_as_the_kernel_support(h_over_dx, layers):
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "resolution.h_over_dx": h_over_dx})
+    lay = layout(spec)
+    assert lay.open_width == pytest.approx(layers * 0.04)
+    assert lay.open_width >= 3 * h_over_dx * 0.04 - 1e-12  # the Gaussian's support, 3h
+    assert lay.x_min == pytest.approx(-lay.open_width) and lay.x_max == pytest.approx(lay.length + lay.open_width)
+
+
+def test_orlanski_closure_runs_the_coarse_wave_without_divergence():
+    """numerics.open_pressure: orlanski (method.md's radiation condition on the deviation from the incident
+    wave) over 9.5 s at dx0 = 0.04 m: it completes, keeps the bottom pressure of the outflow open zone
+    within 10 % of hydrostatic plus the wave, and the gauge height within 10 % of the theory's. Fitted to the
+    fluid alone, its node gradient ran away at the outflow before the wave arrived (diverged at 0.92 s)."""
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 9.5,
+                                         "numerics.open_pressure": "orlanski"})
+    sim = Simulation(spec)
+    res = sim.run()
+    assert res.status == "completed", res.reason
+    m = analyse(spec, res.times, res.eta, res.mass)
+    assert m["wave_height_m"] == pytest.approx(m["wave_height_ref_m"], rel=0.10)
+    P = sim.P
+    s = slice(P.ng, P.n)
+    out = (P.kind[s] == 2) & (P.x[s] > sim.boundary.lay.length) & (P.z[s] < -0.4)
+    hydro = 1000 * 9.81 * -P.z[s][out]
+    assert out.sum() > 0
+    assert np.all(np.abs(P.p[s][out] - hydro) < 0.1 * hydro)

@@ -13,7 +13,7 @@ import numpy as np
 
 from engine.case import CaseSpec, layout
 from engine.waves.stokes import group_velocity
-from engine.waves.theory import wave_eta_series, wave_tuple
+from engine.waves.theory import choose_theory, wave_eta_series, wave_tuple
 from validation import metrics
 from validation.beach import reflected_arrival
 
@@ -66,8 +66,22 @@ def gauge_window(spec: CaseSpec, x_gauge: float, t_end: float) -> tuple[float, f
     return None if win[1] - win[0] < 2 * spec.wave.period else win
 
 
+def theory_record(spec: CaseSpec) -> dict | None:
+    """summary.json's wave_theory: the theory asked for, the one that ran (target and reference alike) and
+    why; for `auto`, choose_theory's errors of the chosen theory against the stream function."""
+    if spec.scene == "still_water":
+        return None
+    w = spec.wave
+    if w.theory != "auto":
+        return {"requested": w.theory, "used": w.theory, "reason": "as the case gives it"}
+    pick = choose_theory(w.height, w.period, spec.water_depth)
+    return {"requested": "auto", "used": pick["theory"], "reason": pick["reason"],
+            "surface_error": pick["surface_error"], "celerity_error": pick["celerity_error"]}
+
+
 def analyse(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, mass: np.ndarray) -> dict:
     out: dict = {k: None for k in METRIC_KEYS}
+    out["wave_theory"] = theory_record(spec)
     eta_ref = reference_series(spec, times)
     t_end = float(times[-1]) if times.size else 0.0
     tail = _tail_window(spec, t_end)

@@ -98,8 +98,6 @@ def node_fields(idx, node_x, node_z, nbr, nnb, x, z, rho, m, w, p, h, kernel,
 def _node_pressure(mode, p_old, dt, c_w, ui, wi, p_n, gx, gz, order_used, rx, rz, rho0, gravity):
     """An open particle's pressure from its node (modes 0, 1, 2 of set_open_particles); (rx, rz) is
     the particle's offset from the node."""
-    if mode == 0:
-        return p_old - dt * c_w * gx
     if mode == 2:
         return p_old + dt * (-(c_w - ui) * gx + wi * gz)
     # Extrapolation trusts only a full quadratic reconstruction's gradient, bounded by what a wave
@@ -114,6 +112,21 @@ def _node_pressure(mode, p_old, dt, c_w, ui, wi, p_n, gx, gz, order_used, rx, rz
     return max(p_n + gx * rx + gz * rz, 0.0)
 
 
+@njit(cache=True, inline="always")
+def _radiated_deviation(p_old, xi, zi, t, dt, c_w, normal, gx_node, xn, zn,
+                        height, period, depth, k, order, t_ramp, coeffs, rho0, gravity):
+    """Orlanski's radiation condition dP'/dt + C_w dP'/dn = 0 (method.md section 4) on the deviation
+    P' = P - P_theory of an open particle's pressure from the incident wave, n the boundary's outward
+    normal (normal = -1 at the inflow, +1 at the outflow): what differs from the incident wave leaves
+    the tank. dP'/dn is the node's MLS gradient, fitted over fluid, ghosts and open particles so that
+    it spans the boundary, less the theory's at the node (central difference over dx0/10)."""
+    e = 0.05 * abs(xn - xi) if xn != xi else 1e-4
+    g_th = (p_theory(xn + e, zn, t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
+            - p_theory(xn - e, zn, t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)) / (2.0 * e)
+    dev_old = p_old - p_theory(xi, zi, t - dt, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
+    return dev_old - dt * c_w * normal * (gx_node - g_th)
+
+
 @njit(parallel=True, cache=True)
 def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_node, order_used, node_x, node_z,
                        t, dt, c_w, rho0, c0, gravity, pressure_mode,
@@ -121,8 +134,8 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
                        z_bottom_row=-math.inf):
     """u from theory, plus a uniform current (u_in at x < x_mid, u_out beyond: the mean-level control
     of engine.boundary.level_control); w from the node; rho from the equation of state; P by
-    mode 0: Orlanski's radiation condition as method.md states it, P += -C_w dt dP/dx|node
-            (the wave travels in +x at both boundaries: inflow into the tank, outflow out of it);
+    mode 0: Orlanski's radiation condition (method.md section 4) on the deviation from the incident
+            wave, with the boundary's outward normal (_radiated_deviation);
     mode 1: first-order extrapolation from the node, P = P_node + grad P_node . (r - r_node)
             (Tafuni et al. 2018): it was stable where mode 0 drifted (docs/validation.md);
     mode 2: Orlanski for a particle that moves with (u, w): dP/dt = -(C_w - u) dP/dx + w dP/dz;
@@ -140,8 +153,10 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
         u[i] = ut + (u_in if x[i] < x_mid else u_out)
         # the theory's pressure needs no node (it is 0 above the theoretical surface)
         theory_p = pressure_mode == 3 or (pressure_mode == 4 and x[i] < x_mid)
+        if theory_p or pressure_mode == 0:
+            p_target = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
         if theory_p:
-            p[i] = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
+            p[i] = p_target
         if order_used[q] >= 0:
             w[i] = w_node[q]
             # The floor does not act on open particles (they feel no forces), and the node's one-sided
@@ -150,7 +165,11 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
             # Below the bottom row of the lattice an open particle may only rise.
             if z[i] < z_bottom_row and w[i] < 0.0:
                 w[i] = 0.0
-            if not theory_p:
+            if pressure_mode == 0:
+                p[i] = p_target + _radiated_deviation(
+                    p[i], x[i], z[i], t, dt, c_w, -1.0 if x[i] < x_mid else 1.0, dpdx_node[q], node_x[q],
+                    node_z[q], height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
+            elif not theory_p:
                 p[i] = _node_pressure(pressure_mode, p[i], dt, c_w, u[i], w[i], p_node[q], dpdx_node[q],
                                       dpdz_node[q], order_used[q], x[i] - node_x[q], z[i] - node_z[q],
                                       rho0, gravity)
@@ -159,10 +178,10 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
         rho[i] = rho0 + p[i] * inv_c2
 
 
-def outer_column_sites(depth, height, dx):
-    """Heights (m) of an open zone's outer-column sites: dx0 apart from dx0/2 above the floor to above
-    the highest crest (the refill uses those below the theoretical surface)."""
-    return -depth + (np.arange(int((depth + 2.0 * height) / dx) + 2) + 0.5) * dx
+def outer_column_sites(depth, height, dz):
+    """Heights (m) of an open zone's outer-column sites: the lattice's rows, dz apart from dz/2 above the
+    floor to above the highest crest (the refill uses those below the theoretical surface)."""
+    return -depth + (np.arange(int((depth + 2.0 * height) / dz) + 2) + 0.5) * dz
 
 
 @njit(cache=True)

@@ -20,7 +20,7 @@ from engine.boundary.open_zone import (free_sites, indices_of_kind, node_fields,
 from engine.boundary.flux_balance import FluxBalance
 from engine.boundary.level_control import LevelControl
 from engine.boundary.relaxation import relax_zone
-from engine.kernels.forces import DEAD, FLUID, OPEN
+from engine.kernels.forces import DEAD, FLUID, OPEN, WALL
 from engine.neighbors import NeighborList
 from engine.waves.stokes import mass_transport_velocity, ramp, stokes_volume_flux
 from engine.waves.theory import wave_eta as eta_theory
@@ -44,9 +44,17 @@ class WaveBoundary:
         self.wave = wave_tuple(w, self.d, sim.gravity)
         self.k = self.wave[3]
         self.dx = sim.scene.dx
-        self.width = 4 * self.dx
+        # the refill and the top layers follow the scene's lattice, whose vertical spacing fills the depth
+        # with whole layers (sz = d / round(d / dx0)): new particles sit and weigh as the lattice's do
+        self.sx, self.sz = sim.scene.sx, sim.scene.sz
+        self.width = lay.open_width
         self.c_w = math.sqrt(sim.gravity * self.d)
         self.pressure_mode = PRESSURE_MODES[spec.numerics.open_pressure]
+        # the particles the nodes fit: the fluid; for Orlanski's condition also the ghosts and the open
+        # particles, so that the normal gradient spans the boundary and feels the open particles' own
+        # pressure (fitted to the fluid alone it ignored them, and the fluid piling against the open
+        # zone fed their pressure back: paper-stokes at 0.04 m diverged at 0.92 s)
+        self.node_kinds = (FLUID, WALL, OPEN) if self.pressure_mode == 0 else FLUID
         self.relax = lay.relaxation_length > 0
         self.relax_n = spec.numerics.relaxation_steps_per_period
         n2 = spec.numerics.relaxation_outflow_steps_per_period
@@ -54,11 +62,11 @@ class WaveBoundary:
         self.refill = spec.numerics.open_creation == "refill"
         self.inflow = lay.inflow_open
         self.outflow = lay.outflow_open
-        self.z_sites = outer_column_sites(self.d, w.height, self.dx)
+        self.z_sites = outer_column_sites(self.d, w.height, self.sz)
         self._free = np.zeros(self.z_sites.size, dtype=np.bool_)
         # x of each open zone's outer column (the refill's sites)
-        self.outer_x = ([-self.width + 0.5 * self.dx] if self.inflow else []) + \
-                       ([lay.length + self.width - 0.5 * self.dx] if self.outflow else [])
+        self.outer_x = ([-self.width + 0.5 * self.sx] if self.inflow else []) + \
+                       ([lay.length + self.width - 0.5 * self.sx] if self.outflow else [])
         # R2 exists for wave tanks; its target is the incident wave when the outflow is open
         self.has_r2 = self.relax and spec.scene == "wave_tank"
         self.r2_wave_target = 1 if self.outflow else 0
@@ -76,7 +84,7 @@ class WaveBoundary:
         if balance is None:
             balance = self.inflow and self.outflow
         if self.refill and balance and (self.inflow or self.outflow):
-            stokes = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) * w.period / self.dx ** 2
+            stokes = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) * w.period / (self.sx * self.sz)
             self.balance = FluxBalance(w.period, w.ramp_periods * w.period, stokes, REFILL_BLOCK)
         # mean-level control at the inflow when there is one (it is the inflow that under-delivers the
         # wave's mass transport: level_control.py), else at the outflow; on the open particles only, so
@@ -161,7 +169,7 @@ class WaveBoundary:
         rho0, g, c0 = self.sim.rho0, self.sim.gravity, self.sim.c0
         for x_c in self.outer_x:
             level = eta_theory(x_c, t, *self.wave)
-            m = int(np.searchsorted(self.z_sites, level - 0.5 * self.dx, side="right"))
+            m = int(np.searchsorted(self.z_sites, level - 0.5 * self.sz, side="right"))
             if m == 0:
                 continue
             free = self._free[:m]
@@ -179,8 +187,8 @@ class WaveBoundary:
             P.w[dst] = 0.0
             P.p[dst] = rho0 * g * np.maximum(level - zs, 0.0)
             P.rho[dst] = rho0 + P.p[dst] / c0 ** 2
-            P.m[dst] = P.rho[dst] * self.dx * self.dx  # as the scene builds its hydrostatic lattice
-            P.vol[dst] = self.dx * self.dx
+            P.m[dst] = P.rho[dst] * self.sx * self.sz  # as the scene builds its hydrostatic lattice
+            P.vol[dst] = self.sx * self.sz
             P.kind[dst] = OPEN
             P.n += zs.size
             self.created += zs.size
@@ -230,10 +238,10 @@ class WaveBoundary:
             zones.append((self.lay.length, self.lay.length + self.width, self.lay.length))
         for x_lo, x_hi, x_b in zones:
             top = self._index_scratch(P.n)
-            cnt, z_top, n_top = open_top_row(P.ng, P.n, P.x, P.z, P.kind, x_lo, x_hi, self.dx, top)
+            cnt, z_top, n_top = open_top_row(P.ng, P.n, P.x, P.z, P.kind, x_lo, x_hi, self.sz, top)
             if cnt == 0:
                 continue
-            level = z_top + 0.5 * self.dx
+            level = z_top + 0.5 * self.sz
             target = eta_theory(x_b, t, *self.wave)
             top_row = top[:n_top].copy()
             if target - level > self.dx:
@@ -241,7 +249,7 @@ class WaveBoundary:
                 dst = self._append(k)
                 for name in ("x", "u", "w", "m", "vol"):
                     getattr(P, name)[dst] = getattr(P, name)[top_row]
-                P.z[dst] = P.z[top_row] + self.dx
+                P.z[dst] = P.z[top_row] + self.sz
                 P.p[dst] = 0.0
                 P.rho[dst] = self.sim.rho0
                 P.kind[dst] = OPEN
@@ -266,7 +274,7 @@ class WaveBoundary:
         # the cell binning is the last rebuild's (or a gauge sample's): particles have moved less
         # than skin/2 since, so searching rc + skin finds every fluid particle within rc
         self.nodes.build(node_x, node_z, 0, idx.size, P.x, P.z, P.kind, -99, sim.grid, P.sorted_idx,
-                         sim.r_list, False, keep_kind=FLUID)
+                         sim.r_list, False, keep_kind=self.node_kinds)
         k = idx.size
         w_node, p_node, gx, gz = np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k)
         used = np.zeros(k, dtype=np.int64)
@@ -276,7 +284,7 @@ class WaveBoundary:
         set_open_particles(idx, P.x, P.z, P.u, P.w, P.p, P.rho, w_node, p_node, gx, gz, used, node_x, node_z,
                            t, dt, self.c_w, sim.rho0, sim.c0, sim.gravity, self.pressure_mode, *self.wave,
                            0.5 * self.lay.length, self.u_in + self._return_now(t), self.u_out,
-                           -self.d + 0.5 * self.dx)
+                           -self.d + 0.5 * self.sz)
 
     def _blend_power(self, n, dt: float) -> float:
         """The exponent of a zone's blend weight: N dt / T for N blends a period, 1 (literal) for None."""

@@ -44,6 +44,8 @@ class Scene:
     wall_normals: np.ndarray
     bounds: tuple[float, float, float, float]  # grid x_lo, x_hi, z_lo, z_hi
     z_crest: float  # highest expected free surface (m above SWL)
+    sx: float  # the lattice's spacings (m): dx0, adjusted so that whole layers fill the depth (sz)
+    sz: float  # and the length of a tank closed at both ends (sx)
     extra: dict = field(default_factory=dict)
 
 
@@ -132,5 +134,5 @@ def build_scene(spec: CaseSpec) -> Scene:
         spec=spec, layout=lay, dx=dx, h=h, rc=rc, kernel=kernel, c0=c0, rho0=RHO0, gravity=G,
         x=x, z=z, rho=rho, p=p, m=m, kind=kind, ng=ng,
         xm=xm, zm=zm, nx=nvec[:, 0].copy(), nz=nvec[:, 1].copy(),
-        walls=poly, wall_normals=segment_normals(poly), bounds=bounds, z_crest=z_crest,
+        walls=poly, wall_normals=segment_normals(poly), bounds=bounds, z_crest=z_crest, sx=sx, sz=sz,
     )

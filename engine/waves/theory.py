@@ -22,9 +22,73 @@ NO_COEFFS = np.zeros(1)
 NO_COEFFS.setflags(write=False)  # read-only like stream.solve's coefficients: one compiled specialisation
 
 
+# `theory: auto` takes the lowest order whose wave stays this close to the stream function's (the fully
+# nonlinear solution of the same H, T, d): the surface over a wavelength within AUTO_SURFACE_TOL of H (half
+# the 2 % MAE_a a validated wave is held to, so the theory's own error spends at most half of it), the
+# celerity within AUTO_CELERITY_TOL (so that over four wavelengths its phase falls behind by at most 1 % of
+# a period, half the 2 % MAE_p).
+AUTO_SURFACE_TOL = 0.01
+AUTO_CELERITY_TOL = 0.0025
+AUTO_CANDIDATES = ("airy", "stokes2")
+
+
+def _truncated_eta(theta: np.ndarray, height: float, depth: float, k: float, order: int) -> np.ndarray:
+    """Airy's (order 1) or second-order Stokes' (order 2) surface at phase theta (Dean & Dalrymple)."""
+    out = 0.5 * height * np.cos(theta)
+    if order == 2:
+        L = 2.0 * math.pi / k
+        kd = k * depth
+        out = out + math.pi * height ** 2 / (8.0 * L) * math.cosh(kd) * (2.0 + math.cosh(2.0 * kd)) \
+            / math.sinh(kd) ** 3 * np.cos(2.0 * theta)
+    return out
+
+
+def choose_theory(height: float, period: float, depth: float, g: float = G) -> dict:
+    """What `wave.theory: auto` runs for (H, T, d): {"theory", "reason", "surface_error", "celerity_error"}
+    of the theory chosen (errors against the stream function, as fractions of H and of its celerity).
+
+    The candidates are Airy, then second-order Stokes, each only inside its validity (Ursell number);
+    the stream function itself when neither holds the tolerances."""
+    from .stokes import check_wave
+
+    k_sf, coeffs = stream.solve(height, period, depth, g)
+    n = (coeffs.shape[0] - 2) // 2
+    theta = np.linspace(0.0, 2.0 * math.pi, 721)
+    eta_sf = sum(coeffs[1 + p] * np.cos(p * theta) for p in range(1, n + 1))
+    c_sf = float(coeffs[0])
+    k_lin = wavenumber(period, depth, g)
+    c_lin = 2.0 * math.pi / period / k_lin
+    tried = []
+    for name in AUTO_CANDIDATES:
+        order = theory_order(name)
+        try:
+            check_wave(height, period, depth, name, False, g)
+        except ValueError:
+            tried.append(f"{name}: outside its validity (Ursell number)")
+            continue
+        surface = float(np.max(np.abs(_truncated_eta(theta, height, depth, k_lin, order) - eta_sf)) / height)
+        celerity = abs(c_lin - c_sf) / c_sf
+        if surface <= AUTO_SURFACE_TOL and celerity <= AUTO_CELERITY_TOL:
+            return {"theory": name, "surface_error": surface, "celerity_error": celerity,
+                    "reason": f"{name} is within {AUTO_SURFACE_TOL:.2%} of H in surface ({surface:.2%}) and "
+                              f"{AUTO_CELERITY_TOL:.2%} in celerity ({celerity:.2%}) of the stream function"
+                              + (f"; {'; '.join(tried)}" if tried else "")}
+        tried.append(f"{name}: surface {surface:.2%} of H, celerity {celerity:.2%}")
+    return {"theory": "stream_function", "surface_error": 0.0, "celerity_error": 0.0,
+            "reason": f"stream_function: no lower order within {AUTO_SURFACE_TOL:.2%} of H in surface and {AUTO_CELERITY_TOL:.2%} "
+                      f"in celerity ({'; '.join(tried)})"}
+
+
+def resolve_theory(theory: str, height: float, period: float, depth: float, g: float = G) -> str:
+    """The theory a wave runs with: `theory` itself, or choose_theory's for 'auto'."""
+    return choose_theory(height, period, depth, g)["theory"] if theory == "auto" else theory
+
+
 def wave_model(height: float, period: float, depth: float, theory, g: float = G) -> tuple[float, int, np.ndarray]:
     """(k, order, coeffs) of a wave: the linear k and no coefficients for Airy and Stokes 2; the
-    stream-function solution's k and coefficients for 'stream_function'."""
+    stream-function solution's k and coefficients for 'stream_function'; 'auto' as choose_theory picks."""
+    if theory == "auto":
+        theory = resolve_theory(theory, height, period, depth, g)
     order = theory_order(theory)
     if order == STREAM:
         k, coeffs = stream.solve(height, period, depth, g)
