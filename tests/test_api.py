@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import signal
 import socket
 import threading
 import time
@@ -95,6 +97,8 @@ def live_service(config) -> LiveService:
         import tempfile
 
         data = Path(tempfile.mkdtemp(prefix="wavetank-api-"))
+        # the token in the environment too, as `wavetank serve` reads it: the service must keep it from its workers
+        os.environ["WAVETANK_TOKEN"] = TOKEN
         svc = LiveService(data)
         config._wavetank_live_service = svc
         config.add_cleanup(svc.close)
@@ -443,3 +447,82 @@ def test_floats_in_responses_are_plain_json(offline):
     body = offline.get("/api/cases").text
     assert "NaN" not in body and "Infinity" not in body
     assert all(math.isfinite(c["dx"]) for c in json.loads(body)["items"])
+
+
+# ---------------------------------------------------------------- the embedded cluster: TLS, no token, attempts
+
+def _connects(**kwargs) -> bool:
+    import distributed
+
+    try:
+        c = distributed.Client(timeout=5, **kwargs)
+    except Exception:  # refused: no credentials, wrong credentials or no TLS
+        return False
+    c.close()
+    return True
+
+
+def test_the_cluster_needs_its_credentials_and_workers_never_see_the_token(live):
+    from distributed.security import Security
+
+    client = live.app.state.runner._client
+    addr = client.scheduler.address
+    assert addr.startswith("tls://127.0.0.1:")
+    # another process of the machine: plain TCP, TLS without credentials, TLS with credentials of its own
+    assert not _connects(address=addr.replace("tls://", "tcp://"))
+    assert not _connects(address=addr)
+    assert not _connects(address=addr, security=Security.temporary())
+    assert _connects(address=addr, security=client.security)  # the service's own credentials do connect
+    # the scheduler's HTTP server answers /health only: no dashboard, no worker logs or call stacks
+    port = client.scheduler_info()["services"]["dashboard"]
+    assert httpx.get(f"http://127.0.0.1:{port}/health").status_code == 200
+    for path in ("/status", "/info/main/workers.html", "/info/logs/x.html", "/json/counts.json", "/metrics"):
+        assert httpx.get(f"http://127.0.0.1:{port}{path}").status_code == 404, path
+    # the service took the token out of its environment before its workers started
+    assert "WAVETANK_TOKEN" not in os.environ
+    seen = client.run(lambda: sorted(k for k, v in os.environ.items() if k == "WAVETANK_TOKEN" or TOKEN in v))
+    assert seen and all(v == [] for v in seen.values()), seen
+
+
+def test_attempts_count_every_execution_a_killed_worker_included(live):
+    """A worker SIGKILLed mid-run: Dask reschedules the task by itself (no exception reaches the runner),
+    and the run's attempts count both executions."""
+    run_id = live.submit({"case": "still-water", "set": {"duration": 20.0, "resolution.dx": 0.05,
+                                                         "name": "killed-worker"}})
+    live.wait(run_id, until=("running",), timeout=120)
+    client = live.app.state.runner._client
+    killed = None
+    deadline = time.monotonic() + 60
+    while killed is None and time.monotonic() < deadline:
+        for addr, keys in client.processing().items():
+            if any(str(k).startswith(f"wavetank-run-{run_id}-") for k in keys):
+                killed = client.run(os.getpid, workers=[addr])[addr]
+                os.kill(killed, signal.SIGKILL)
+                break
+        time.sleep(0.1)
+    assert killed is not None, "the run's task was never seen on a worker"
+    run = live.wait(run_id, timeout=240)
+    assert run["status"] == "completed", run
+    assert run["failures"] == 0 and run["attempts"] == 2, (run["attempts"], run["failures"])
+    live.wait_for_workers()
+
+
+def test_a_cancelled_run_leaves_no_temporary_files(live):
+    from workflows import checkpoints
+
+    run_id = live.submit({"case": "still-water", "set": {"duration": 30.0, "resolution.dx": 0.05,
+                                                         "name": "cancel-tmp"}})
+    key = live.wait(run_id, until=("running",), timeout=120)["key"]
+    store = live.app.state.store
+    deadline = time.monotonic() + 120  # a checkpoint every 3 s of simulated time: wait for the first
+    while not checkpoints.checkpoint_path(store.checkpoint_dir(key)).exists():
+        assert time.monotonic() < deadline, "no checkpoint was written"
+        assert live.http.get(f"/api/runs/{run_id}").json()["status"] == "running"
+        time.sleep(0.1)
+    assert live.http.delete(f"/api/runs/{run_id}", headers=AUTH).status_code == 202
+    assert live.wait(run_id, timeout=60)["status"] == "cancelled"
+    deadline = time.monotonic() + 60
+    while any(p.name.startswith(key) or p.name.startswith(f".{key}") for p in store.tmp_root.iterdir()):
+        assert time.monotonic() < deadline, sorted(p.name for p in store.tmp_root.iterdir())
+        time.sleep(0.2)
+    assert not store.has(key)
