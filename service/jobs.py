@@ -288,7 +288,14 @@ class JobRunner:
             if self._client_factory is not None:
                 self._client = self._client_factory()
             else:
-                from workflows.cluster import get_client
+                from workflows.cluster import get_client, insecure_scheduler_reason
+
+                if self.settings.scheduler and not self.settings.allow_insecure_scheduler:
+                    reason = insecure_scheduler_reason(self.settings.scheduler)  # a scheduler file's address
+                    if reason:
+                        self.dask_state = f"refused: {reason}"
+                        log.error(self.dask_state)
+                        return False
 
                 self._client = get_client(self.settings.scheduler, n_workers=self.settings.workers)
             return True
@@ -557,6 +564,7 @@ class JobRunner:
             except Exception as e:
                 self.registry.set_study_status(study.id, "failed", reason=_reason(e))
                 return
+            _make_private(report_dir(self.settings, study.id))
             self.registry.set_study_status(study.id, "completed", result=json_safe(result))
         elif fut.status in ("error", "cancelled", "lost"):
             self._reports.pop(study.id, None)
@@ -565,6 +573,16 @@ class JobRunner:
             except Exception as e:
                 exc = e
             self.registry.set_study_status(study.id, "failed", reason=f"report: {_reason(exc)}")
+
+
+def _make_private(d: Path) -> None:
+    """A study's report files owner-only (the campaign writers make them 0644 inside the 0700 data directory)."""
+    try:
+        for p in [d, *d.rglob("*")]:
+            if not p.is_symlink():
+                os.chmod(p, 0o700 if p.is_dir() else 0o600)
+    except OSError:
+        pass
 
 
 def report_dir(settings: Settings, study_id: str) -> Path:

@@ -157,6 +157,7 @@ class Store:
         def update(info: dict) -> None:
             try:
                 write_atomic_bytes(path, json.dumps({"key": key, **info}).encode())
+                os.chmod(path, 0o600)  # write_atomic_bytes shares its files (0644); progress is the owner's
             except OSError:
                 pass  # progress is advisory; the run itself reports write failures
             if forward is not None:
@@ -188,7 +189,7 @@ class Store:
     def _make_dirs(self) -> None:
         for d in (self.runs_root, self.tmp_root):
             try:
-                d.mkdir(parents=True, exist_ok=True)
+                d.mkdir(mode=0o700, parents=True, exist_ok=True)
             except OSError as e:
                 raise _write_error(e, d, "the run store") from e
 
@@ -211,8 +212,9 @@ class Store:
         work = self.tmp_root / f"{key}-{uuid.uuid4().hex[:8]}"
         try:
             try:
-                work.mkdir()
+                work.mkdir(mode=0o700)
                 write_atomic_bytes(work / "spec.json", (canonical_json(spec) + "\n").encode())
+                os.chmod(work / "spec.json", 0o600)
             except OSError as e:
                 raise _write_error(e, work, f"run {key}") from e
             try:
