@@ -50,7 +50,7 @@ class Service:
         env.pop("WAVETANK_SCHEDULER", None)
         self.log = open(log, "ab")
         self.proc = subprocess.Popen([sys.executable, "-m", "service.cli", "serve", "--port", str(self.port),
-                                      "--log-level", "warning"], cwd=ROOT, env=env, stdout=self.log,
+                                      "--log-level", "info"], cwd=ROOT, env=env, stdout=self.log,
                                      stderr=subprocess.STDOUT, start_new_session=True)
         self.http = httpx.Client(base_url=self.url, timeout=10)
 
@@ -148,6 +148,12 @@ def test_kill_and_restart_loses_nothing_and_runs_nothing_twice(services, tmp_pat
     assert len(keys) == len(ids)
     assert all(r["progress"] == 1.0 and r["summary"]["t_end"] == pytest.approx(r["duration"]) for r in runs)
 
+    # the killed attempt's work directory goes once its run has completed: tmp/ empties
+    tmp = data / "store" / "tmp"
+    deadline = time.monotonic() + 30
+    while tmp.exists() and any(tmp.iterdir()) and time.monotonic() < deadline:
+        time.sleep(0.2)
+
     # a graceful stop (SIGTERM: uvicorn shuts down, then re-raises the signal) ends the service and its cluster
     second.proc.send_signal(signal.SIGTERM)
     assert second.proc.wait(60) in (0, -signal.SIGTERM)
@@ -165,7 +171,8 @@ def test_kill_and_restart_loses_nothing_and_runs_nothing_twice(services, tmp_pat
     assert stored == sorted(keys)
     for key in keys:
         assert {p.name for p in (data / "store" / "runs" / key).iterdir()} >= {"gauges.nc", "summary.json"}
-    # the killed run's private work directory may stay in tmp/ (swept by age later), but nothing else does
-    tmp = data / "store" / "tmp"
     leftovers = [p.name for p in tmp.iterdir()] if tmp.exists() else []
-    assert all(n.startswith(runs[0]["key"]) for n in leftovers), leftovers
+    assert leftovers == [], leftovers
+    # the second service said what it found
+    log = (tmp_path / "service.log").read_text(errors="replace")
+    assert f"re-queued 1 run(s) interrupted by the last stop: {ids[0]}" in log, log[-3000:]
