@@ -34,8 +34,9 @@ MAX_EXAMPLES = int(os.environ.get("WAVETANK_SCHEMATHESIS_EXAMPLES", "25"))
 
 DATA = Path(tempfile.mkdtemp(prefix="wavetank-schemathesis-"))
 atexit.register(shutil.rmtree, DATA, True)  # also when the module's tests are deselected
+# schemathesis's in-process client sends `Host: testserver`: the name is allowed like a proxy's would be
 APP = create_app(Settings(data_dir=DATA, token=TOKEN, max_particles=20_000, max_duration_s=30,
-                          max_queued_per_client=100_000), start_runner=False)
+                          max_queued_per_client=100_000, allowed_hosts="testserver"), start_runner=False)
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP)
 
 CHECKS = [schemathesis.checks.not_a_server_error, schemathesis.checks.status_code_conformance,
@@ -73,6 +74,8 @@ def test_no_500_and_responses_conform(case):
     # the generated ids and names name nothing (404): send the same request for what exists, too
     params = case.path_parameters or {}
     known = _known_ids() if "run_id" in params or "study_id" in params else ()
+    if case.method.upper() == "DELETE" and "purge" in (case.query or {}):
+        known = ()  # a purge would delete the completed run the other operations are replayed on
     if case.operation.path == "/api/cases/{name}":
         known = [{"name": name} for name in ("still-water", "paper-stokes")]
     for real in known:

@@ -22,7 +22,9 @@ _PLAN_BODY = {"requestBody": {"required": True, "content": {"application/json": 
     "example": {"case": "paper-stokes", "target_mae": 0.05}}}}}
 
 
-@router.post("", openapi_extra=_PLAN_BODY, responses={422: {"description": "invalid case or target"}})
+@router.post("", openapi_extra=_PLAN_BODY, responses={422: {"description": "invalid case or target"},
+                                                      403: {"description": "cross-origin request"},
+                                                      415: {"description": "not application/json"}})
 async def plan(body: JsonBody, settings: SettingsDep, store: StoreDep) -> Any:
     """The coarsest dx0 expected to meet target_mae (from the runs on record) with particles, steps and wall time.
 

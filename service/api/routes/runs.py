@@ -146,6 +146,7 @@ _RUN_BODY = {"requestBody": {"required": True, "content": {"application/json": {
 
 @router.post("", status_code=202, response_model=RunAccepted, dependencies=[AuthDep], openapi_extra=_RUN_BODY,
              responses={401: {"description": "missing or invalid bearer token"}, 413: {"description": "body too large"},
+                        403: {"description": "cross-origin write"}, 415: {"description": "not application/json"},
                         422: {"description": "invalid case (the detail names the field)"},
                         429: {"description": "too many queued runs for this client"}})
 def create_run(body: JsonBody, settings: SettingsDep, registry: RegistryDep, store: StoreDep, runner: RunnerDep,
@@ -245,6 +246,7 @@ def purge_keys(registry: Registry, store: Store, keys: set[str], runner=None) ->
 
 @router.delete("/{run_id}", status_code=202, response_model=RunPublic, dependencies=[AuthDep],
                responses={200: {"model": Purged, "description": "purged (purge=true)"},
+                          403: {"description": "cross-origin write"},
                           401: {"description": "missing or invalid bearer token"}, 404: {"description": "no such run"},
                           409: {"description": "already finished (cancel), or still active (purge)"}})
 def cancel_run(run_id: str, registry: RegistryDep, runner: RunnerDep, store: StoreDep,

@@ -222,6 +222,7 @@ _STUDY_BODY = {"requestBody": {"required": True, "content": {"application/json":
 
 @router.post("", status_code=202, dependencies=[AuthDep], openapi_extra=_STUDY_BODY,
              responses={401: {"description": "missing or invalid bearer token"}, 413: {"description": "body too large"},
+                        403: {"description": "cross-origin write"}, 415: {"description": "not application/json"},
                         422: {"description": "invalid study (the detail names the field)"},
                         429: {"description": "too many queued runs for this client"}})
 def create_study(body: JsonBody, settings: SettingsDep, registry: RegistryDep, store: StoreDep, runner: RunnerDep,
@@ -303,6 +304,7 @@ class StudyPurged(BaseModel):
 
 @router.delete("/{study_id}", status_code=202, dependencies=[AuthDep],
                responses={200: {"model": StudyPurged, "description": "purged (purge=true)"},
+                          403: {"description": "cross-origin write"},
                           401: {"description": "missing or invalid bearer token"}, 404: {"description": "no such study"},
                           409: {"description": "already finished (cancel), or still active (purge)"}})
 def cancel_study(study_id: str, registry: RegistryDep, runner: RunnerDep, settings: SettingsDep, store: StoreDep,
