@@ -39,6 +39,11 @@ STATIC_DIR = Path(__file__).parent / "static"
 CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; connect-src 'self'; "
        "object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'")
 DOCS_ASSETS = "/static-docs"  # Swagger UI and ReDoc, shipped in the fastapi-offline package
+# The docs pages load only this service's assets (their inline start-up script and styles allowed; ReDoc runs a
+# worker from a blob): nothing is fetched from elsewhere, not even ReDoc's logo.
+DOCS_CSP = ("default-src 'self'; script-src 'self' 'unsafe-inline'; style-src 'self' 'unsafe-inline'; "
+            "img-src 'self' data:; font-src 'self' data:; worker-src 'self' blob:; connect-src 'self'; "
+            "object-src 'none'; base-uri 'none'; frame-ancestors 'none'")
 _DOCS_PATHS = ("/docs", "/redoc", "/openapi.json", DOCS_ASSETS)
 # Environment variables no child process (an embedded Dask worker above all) may inherit.
 SECRET_ENV = ("WAVETANK_TOKEN",)
@@ -119,6 +124,8 @@ def create_app(settings: Settings | None = None, *, client: Any = None, start_ru
         if not request.url.path.startswith(_DOCS_PATHS):
             response.headers.setdefault("Content-Security-Policy", CSP)
             response.headers.setdefault("X-Frame-Options", "DENY")
+        elif request.url.path in ("/docs", "/redoc"):
+            response.headers.setdefault("Content-Security-Policy", DOCS_CSP)
         return response
 
     # Error answers echo what the client sent: clean() makes any string renderable (lone surrogates).

@@ -99,3 +99,30 @@ def test_submit_through_the_form_and_see_the_chart(browser, request):
     # the 401 of the first try is logged by Chromium as a failed resource; anything else is a bug
     assert [e for e in errors if "401" not in e and "422" not in e] == [], errors
     page.close()
+
+
+def test_the_api_docs_work_offline(browser, request):
+    """/docs (Swagger UI) and /redoc from the packaged assets, with every request off this service aborted."""
+    from playwright.sync_api import expect
+
+    live = live_service(request.config)
+    context = browser.new_context()
+    outside, errors = [], []
+    context.route("**/*", lambda route: route.continue_() if route.request.url.startswith((live.url, "data:", "blob:"))
+                  else (outside.append(route.request.url), route.abort()))
+    page = context.new_page()
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" and "Content Security Policy" not in m.text
+            else None)  # the CSP refusing ReDoc's logo (on its vendor's site) is the guard at work
+    page.goto(live.url + "/docs", wait_until="domcontentloaded")
+    expect(page.locator(".opblock").first).to_be_visible(timeout=30_000)
+    paths = page.locator(".opblock-summary-path").all_inner_texts()
+    for op in ("/api/runs", "/api/runs/{run_id}", "/api/studies", "/api/plan", "/api/health"):
+        assert any(p.replace("\u200b", "") == op for p in paths), (op, paths)
+    assert page.locator(".opblock-post").count() >= 3 and page.locator(".opblock-delete").count() >= 2
+
+    page.goto(live.url + "/redoc", wait_until="domcontentloaded")
+    expect(page.get_by_text("/api/runs").first).to_be_attached(timeout=30_000)
+    assert not outside, f"the docs asked for something elsewhere: {outside}"
+    assert errors == [], errors
+    context.close()
