@@ -114,6 +114,56 @@ def analyse(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, mass: np.ndarray
             out[key] = None if v is None or (isinstance(v, float) and math.isnan(v)) else v
     out["gauges"] = {gauge.name: r for gauge, r in zip(spec.gauges, per_gauge)}
     out.update(reflection(spec, times, eta))
+    out.update(height_decay(spec, times, eta, eta_ref))
+    return out
+
+
+MIN_DECAY_SPAN = 1.0
+"""The shortest stretch (in wavelengths) of incident heights that height_decay fits a rate to."""
+
+
+def height_decay(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, eta_ref: np.ndarray) -> dict:
+    """How the incident wave keeps its height along the fluid zone: from each pair of neighbouring gauges
+    0.05-0.45 L apart (Goda-Suzuki), the incident first harmonic over the theory's at the pair, as a height
+    (`incident_heights`: x of the pair's centre, the ratio, the height H_ref a_inc / a_ref); and
+    `height_decay_per_wavelength`, 1 - exp(b L) of a least-squares fit ln(ratio) = a + b x, positive when
+    the wave loses height. Separating the reflected wave removes the partial standing wave's modulation of
+    the measured height (period L/2). Needs pairs spanning at least MIN_DECAY_SPAN wavelengths."""
+    none = {"height_decay_per_wavelength": None}
+    if spec.scene == "still_water":
+        return none
+    lay = layout(spec)
+    x_end = lay.fluid_x1 if lay.toe_x is None else lay.toe_x
+    L = lay.wavelength
+    k = wave_tuple(spec.wave, spec.water_depth)[3]
+    t_end = float(times[-1]) if times.size else 0.0
+    order = sorted((g.x, i) for i, g in enumerate(spec.gauges) if lay.fluid_x0 <= g.x <= x_end)
+    rows = []
+    for (xa, ia), (xb, ib) in zip(order, order[1:]):
+        if not 0.05 <= (xb - xa) / L <= 0.45:
+            continue
+        win = gauge_window(spec, xb, t_end)
+        if win is None:
+            continue
+        try:
+            sph = metrics.goda_suzuki(times, eta[:, ia], eta[:, ib], xb - xa, k, spec.wave.period, window=win)
+            ref = metrics.goda_suzuki(times, eta_ref[:, ia], eta_ref[:, ib], xb - xa, k, spec.wave.period,
+                                      window=win)
+        except ValueError:
+            continue
+        ratio = sph["a_incident"] / ref["a_incident"]
+        h_ref = metrics.wave_height(times, eta_ref[:, ib], window=win)
+        rows.append({"x": 0.5 * (xa + xb), "ratio": float(ratio), "height_m": float(ratio * h_ref)})
+    out = {"incident_heights": rows, **none}
+    if len(rows) < 2 or rows[-1]["x"] - rows[0]["x"] < MIN_DECAY_SPAN * L:
+        out["height_decay_per_wavelength_reason"] = (
+            f"needs gauge pairs 0.05-0.45 L apart spanning at least {MIN_DECAY_SPAN:g} wavelength(s)")
+        return out
+    xs = np.array([r["x"] for r in rows])
+    b = np.polyfit(xs, np.log([r["ratio"] for r in rows]), 1)[0]
+    out["height_decay_per_wavelength"] = float(1.0 - math.exp(b * L))
+    out["incident_height_ratio_first"] = rows[0]["ratio"]
+    out["incident_height_ratio_last"] = rows[-1]["ratio"]
     return out
 
 

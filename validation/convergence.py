@@ -156,6 +156,33 @@ def mae_table(rows: list[dict]) -> list[dict]:
     return table
 
 
+def wave_table(rows: list[dict]) -> list[dict]:
+    """One line per wave of a wave matrix: the worst MAE_a and MAE_p over its gauges, the incident height's
+    decay per wavelength, K_r, the drift in wave heights and the mass change (None where not measured)."""
+    table = []
+    for r in rows:
+        s = r.get("summary") or {}
+        gauges = [g for g in (s.get("gauges") or {}).values() if isinstance(g, dict)]
+        worst = {}
+        for key in ("mae_a", "mae_p"):
+            vals = [number(g.get(key)) for g in gauges]
+            vals = [v for v in vals if math.isfinite(v)]
+            worst[key] = max(vals) if vals else None
+        spec = r.get("spec")
+        height = spec.wave.height if spec is not None else None
+        drift = s.get("water_level_drift_m")
+        table.append({
+            "label": r.get("label", {}), "status": r.get("status"), "dx": number(r.get("dx")),
+            "gauges": len(gauges), "worst_mae_a": worst["mae_a"], "worst_mae_p": worst["mae_p"],
+            "height_decay_per_wavelength": s.get("height_decay_per_wavelength"),
+            "reflection_coefficient": s.get("reflection_coefficient"),
+            "drift_over_height": drift / height if drift is not None and height else None,
+            "mass_change_rel": s.get("mass_change_rel"),
+            "theory": (s.get("wave_theory") or {}).get("used"),
+        })
+    return table
+
+
 def outcome(row: dict, mae_threshold: float = DEFAULT_MAE_THRESHOLD,
             drift_threshold_m: float = DEFAULT_DRIFT_THRESHOLD_M,
             mass_threshold: float = DEFAULT_MASS_THRESHOLD) -> str:

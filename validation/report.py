@@ -138,6 +138,24 @@ def _gci_table(conv: dict) -> str:
     return "\n".join(lines)
 
 
+WAVE_COLUMNS = (("gauges", "gauges", "{:.0f}"), ("worst_mae_a", "worst MAE_a (%)", "pct"),
+                ("worst_mae_p", "worst MAE_p (%)", "pct"),
+                ("height_decay_per_wavelength", "height decay per L (%)", "pct"),
+                ("reflection_coefficient", "K_r (%)", "pct"), ("drift_over_height", "drift / H", "{:.3g}"),
+                ("mass_change_rel", "mass change", "{:.2g}"))
+
+
+def _waves_table(waves: list[dict]) -> str:
+    head = "".join(f"<th>{_e(name)}</th>" for _, name, _ in WAVE_COLUMNS)
+    lines = [f"<table><tr><th>wave</th><th>status</th><th>theory</th>{head}</tr>"]
+    for w in waves:
+        cells = "".join(f"<td>{_cell(w.get(key), fmt)}</td>" for key, _, fmt in WAVE_COLUMNS)
+        lines.append(f'<tr><td class="t">{_e(_label_text(w["label"]))}</td><td class="t">{_e(w.get("status"))}</td>'
+                     f'<td class="t">{_e(w.get("theory"))}</td>{cells}</tr>')
+    lines.append("</table>")
+    return "\n".join(lines)
+
+
 def _figure(name: str, svg: bytes, caption: str) -> str:
     b64 = base64.b64encode(svg).decode("ascii")
     return (f'<figure><img alt="{_e(name)}" src="data:image/svg+xml;base64,{b64}">'
@@ -165,6 +183,10 @@ def render_html(data: dict, images: dict[str, bytes] | None = None, captions: di
     if conv is not None:
         parts.append(f"<h2>Grid convergence of {_e(conv.get('quantity'))} per gauge (Roache's GCI, F<sub>s</sub> = 1.25)</h2>")
         parts.append(_gci_table(conv))
+    waves = (data.get("analysis") or {}).get("waves")
+    if waves:
+        parts.append("<h2>Waves: worst gauge, height decay, reflection, drift</h2>")
+        parts.append(_waves_table(waves))
     fit = (data.get("analysis") or {}).get("error_fit")
     if fit:
         parts.append(f'<p>Fitted error &prop; dx<sup>p</sup>: p = {fit["p"]:.3g} from {fit["n"]} runs '

@@ -5,7 +5,10 @@ Three kinds (`CampaignSpec.kind`):
 - ``resolution``: the base case at each dx in ``dx`` (default 0.04, 0.02, 0.01 m);
 - ``methods``: each boundary variant in ``methods`` at one dx (the base case's, or ``dx: [one]``;
   several dx give a method x dx campaign);
-- ``stability``: the grid over exactly two dotted keys, ``grid: {numerics.cfl: [...], wave.height: [...]}``.
+- ``stability``: the grid over exactly two dotted keys, ``grid: {numerics.cfl: [...], wave.height: [...]}``;
+- ``waves``: named cases, ``waves: {name: {dotted overrides}}`` on the base case, optionally each in a tank
+  whose fluid zone is ``fluid_wavelengths`` of its own wavelengths long, with gauges
+  ``gauges_per_wavelength`` to a wavelength across it (a wave matrix).
 
 `run_campaign` submits every run not yet in the store, waits (reporting progress),
 and writes campaign.nc, report.json, report.html and the figures into the
@@ -20,6 +23,7 @@ import datetime as _dt
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Literal
@@ -29,7 +33,7 @@ import xarray as xr
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 import engine
-from engine.case import NAME_PATTERN, CaseSpec, format_validation_error
+from engine.case import NAME_PATTERN, CaseSpec, format_validation_error, layout
 from validation import charts, convergence, report
 from workflows.netcdf import write_atomic_bytes, write_netcdf_atomic
 from workflows.specs import SpecError, load_case_data, read_mapping_file, resolve
@@ -59,13 +63,19 @@ class CampaignSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     name: str = Field("campaign", pattern=NAME_PATTERN)
-    kind: Literal["resolution", "methods", "stability"] = "resolution"
+    kind: Literal["resolution", "methods", "stability", "waves"] = "resolution"
     case: str | dict[str, Any]
     set: dict[str, Any] = Field(default_factory=dict)
     dx: list[float] | None = None
     methods: list[Literal["open_relaxation", "relaxation_only", "open_only"]] = Field(
         default_factory=lambda: list(BOUNDARY_VARIANTS))
     grid: dict[str, list[Any]] | None = None
+    waves: dict[str, dict[str, Any]] | None = Field(
+        None, description="a waves campaign's cases: name -> dotted overrides applied after `set`")
+    fluid_wavelengths: float | None = Field(
+        None, ge=0.5, le=20, description="waves: tank.length makes the fluid zone this many wavelengths long")
+    gauges_per_wavelength: int | None = Field(
+        None, ge=2, le=16, description="waves: gauges L/n apart across the fluid zone (they replace the case's)")
     thresholds: Thresholds = Thresholds()
 
     @field_validator("dx")
@@ -114,6 +124,18 @@ class CampaignSpec(BaseModel):
             raise ValueError(f"grid: only a stability campaign takes a grid, this one is '{self.kind}'")
         if self.kind == "stability" and self.dx:
             raise ValueError("dx: a stability campaign varies only its grid; put resolution.dx in set or grid")
+        if self.kind == "waves":
+            if not self.waves:
+                raise ValueError("waves: a waves campaign needs at least one named wave")
+            for name in self.waves:
+                if not re.fullmatch(NAME_PATTERN.strip("^$"), name):
+                    raise ValueError(f"waves: '{name}' is not a name (letters, digits, '_', '.', '-')")
+            if self.dx:
+                raise ValueError("dx: a waves campaign takes each wave's resolution.dx from its overrides or set")
+        else:
+            for key in ("waves", "fluid_wavelengths", "gauges_per_wavelength"):
+                if getattr(self, key) is not None:
+                    raise ValueError(f"{key}: only a waves campaign takes it, this one is '{self.kind}'")
         return self
 
     def dx_values(self) -> list[float] | None:
@@ -127,13 +149,24 @@ def dim_name(key: str) -> str:
     return DIM_NAMES.get(key, key.replace(".", "_"))
 
 
+BUILTIN_CAMPAIGNS = Path(__file__).with_name("campaign_files")
+"""The campaign files that ship with wavetank (`wavetank campaign NAME` runs NAME.yaml from here)."""
+
+
+def builtin_campaigns() -> list[str]:
+    return sorted(p.stem for p in BUILTIN_CAMPAIGNS.glob("*.yaml"))
+
+
 def load_campaign(data_or_path: dict | str | Path) -> CampaignSpec:
-    """A campaign from a dict or a YAML/JSON file; SpecError with one line naming the field."""
+    """A campaign from a dict, a YAML/JSON file or a built-in campaign's name; SpecError with one line
+    naming the field."""
     data = data_or_path
     if not isinstance(data, dict):
         path = Path(data_or_path)
+        if not path.is_file() and str(data_or_path) in builtin_campaigns():
+            path = BUILTIN_CAMPAIGNS / f"{data_or_path}.yaml"
         if not path.is_file():
-            raise SpecError(f"campaign file {path}: not found")
+            raise SpecError(f"campaign file {path}: not found (built-in campaigns: {', '.join(builtin_campaigns())})")
         data = read_mapping_file(path, "campaign", "(name, kind, case, ...)")
     try:
         return CampaignSpec.model_validate(data)
@@ -168,9 +201,29 @@ def _points(campaign: CampaignSpec) -> list[tuple[dict, dict]]:
             return [({"method": m}, {"boundary": m, **extra}) for m in campaign.methods]
         return [({"method": m, "dx": dx}, {"boundary": m, "resolution.dx": dx})
                 for m in campaign.methods for dx in dxs]
+    if campaign.kind == "waves":
+        return [({"wave": name}, dict(over)) for name, over in campaign.waves.items()]
     keys = list(campaign.grid)
     return [(dict(zip(keys, combo)), dict(zip(keys, combo)))
             for combo in itertools.product(*(campaign.grid[k] for k in keys))]
+
+
+def _wave_tank(campaign: CampaignSpec, base: dict, overrides: dict) -> CaseSpec:
+    """A waves campaign's case in its own tank: the fluid zone fluid_wavelengths long (tank.length), and
+    gauges L / gauges_per_wavelength apart from the fluid zone's start to its end (g00, g01, ...)."""
+    extra = {}
+    if campaign.fluid_wavelengths is not None:
+        # the geometry first, with the automatic length (a fluid zone of one wavelength) and no gauges,
+        # which fits any wave
+        lay = layout(resolve(copy.deepcopy(base), {**overrides, "tank.length": None, "gauges": []}))
+        length = 2 * lay.relaxation_length + campaign.fluid_wavelengths * lay.wavelength
+        extra["tank.length"] = math.ceil(length * 1e6) / 1e6  # to the micrometre, never shorter
+    if campaign.gauges_per_wavelength is not None:
+        lay = layout(resolve(copy.deepcopy(base), {**overrides, **extra, "gauges": []}))
+        step = lay.wavelength / campaign.gauges_per_wavelength
+        n = int(math.floor((lay.fluid_x1 - lay.fluid_x0) / step + 1e-6)) + 1
+        extra["gauges"] = [{"name": f"g{j:02d}", "x": min(lay.fluid_x0 + j * step, lay.fluid_x1)} for j in range(n)]
+    return resolve(copy.deepcopy(base), {**overrides, **extra})
 
 
 def _label_text(label: dict) -> str:
@@ -183,7 +236,10 @@ def expand(campaign: CampaignSpec) -> list[tuple[dict, CaseSpec]]:
     out = []
     for label, overrides in _points(campaign):
         try:
-            spec = resolve(copy.deepcopy(base), {**campaign.set, **overrides})
+            if campaign.kind == "waves":
+                spec = _wave_tank(campaign, base, {**campaign.set, **overrides})
+            else:
+                spec = resolve(copy.deepcopy(base), {**campaign.set, **overrides})
         except SpecError as e:
             raise SpecError(f"run {_label_text(label)}: {e}") from None
         out.append((label, spec))
@@ -198,6 +254,8 @@ def dimensions(campaign: CampaignSpec) -> list[tuple[str, list]]:
         dxs = campaign.dx_values()
         dims = [("method", list(campaign.methods))]
         return dims + [("dx", dxs)] if dxs is not None and len(dxs) > 1 else dims
+    if campaign.kind == "waves":
+        return [("wave", list(campaign.waves))]
     return [(k, list(v)) for k, v in campaign.grid.items()]
 
 
@@ -475,6 +533,8 @@ def _analysis(campaign: CampaignSpec, rows: list[dict]) -> dict:
             out["error_fit"] = fit
         out["mae"] = convergence.mae_table(rows)
         return out
+    if campaign.kind == "waves":
+        return {"mae": convergence.mae_table(rows), "waves": convergence.wave_table(rows)}
     return {"mae": convergence.mae_table(rows)}
 
 
