@@ -33,6 +33,7 @@ import xarray as xr
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 import engine
+import validation
 from engine.case import NAME_PATTERN, CaseSpec, format_validation_error, layout
 from validation import charts, convergence, report
 from workflows.netcdf import write_atomic_bytes, write_netcdf_atomic
@@ -149,7 +150,7 @@ def dim_name(key: str) -> str:
     return DIM_NAMES.get(key, key.replace(".", "_"))
 
 
-BUILTIN_CAMPAIGNS = Path(__file__).with_name("campaign_files")
+BUILTIN_CAMPAIGNS = Path(validation.__file__).with_name("campaigns")
 """The campaign files that ship with wavetank (`wavetank campaign NAME` runs NAME.yaml from here)."""
 
 

@@ -1,5 +1,5 @@
-# The three boundary variants on paper-stokes at dx0 = 0.02 m (issues 3 and 5).
-#   wavetank campaign validation/campaigns/stokes-methods-dx0.02.yaml
+# The three boundary variants on paper-stokes at dx0 = 0.02 m.
+#   wavetank campaign stokes-methods-dx0.02
 name: stokes-methods-dx0.02
 kind: methods
 case: paper-stokes
