@@ -1,6 +1,6 @@
-# Where each boundary variant fails on paper-stokes at dx0 = 0.02 m: variant x wave height (issue 5).
+# Where each boundary variant fails on paper-stokes at dx0 = 0.02 m: variant x wave height.
 # The H = 0.1 m row is the methods campaign's runs (same resolved cases: the store computes them once).
-#   wavetank campaign validation/campaigns/stokes-stability-dx0.02.yaml
+#   wavetank campaign stokes-stability-dx0.02
 name: stokes-stability-dx0.02
 kind: stability
 case: paper-stokes
