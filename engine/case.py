@@ -62,123 +62,118 @@ class _Strict(BaseModel):
 
 
 class WaveSpec(_Strict):
+    """The regular wave generated at the inflow (scenes wave_tank and beach; still_water ignores it)."""
+
     theory: Literal["auto", "airy", "stokes2", "stream_function"] = Field(
-        "auto", description="wave theory of the generated wave and of the gauges' reference: airy, stokes2, "
+        "auto", description="Wave theory of the generated wave and of the gauges' reference: airy, stokes2, "
         "stream_function (Rienecker-Fenton), or auto: the lowest order within 1 % of H in surface and 0.25 % "
-        "in celerity of the stream function for this H, T, d (summary.json's wave_theory says which and why)")
-    height: PosFloat = 0.1
-    period: PosFloat = 1.2
-    ramp_periods: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = 2.0
+        "in celerity of the stream function for this H, T, d (summary.json's wave_theory says which and why).")
+    height: PosFloat = Field(0.1, description="Wave height H, crest to trough, in m.")
+    period: PosFloat = Field(1.2, description="Wave period T in s.")
+    ramp_periods: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = Field(
+        2.0, description="The wave grows from still water over this many periods (a half-cosine ramp); "
+        "0 starts at full height.")
 
 
 class TankSpec(_Strict):
-    length: PosFloat | None = 1.0
-    relaxation_length: PosFloat | None = None
+    """The tank's length along x and its relaxation zones."""
+
+    length: PosFloat | None = Field(
+        1.0, description="Tank length in m from the inflow boundary (x = 0) to the outflow boundary or end wall. "
+        "null: two relaxation zones and one wavelength (wave_tank); a beach's length always follows from its "
+        "slope and a still-water tank needs one.")
+    relaxation_length: PosFloat | None = Field(
+        None, description="Length in m of each relaxation zone (R1 at the inflow, R2 at the outflow). "
+        "null: one wavelength of the linear theory.")
 
 
 class BeachSpec(_Strict):
-    slope: Annotated[float, Field(gt=0.01, le=1.0, allow_inf_nan=False)] = 1.0 / 6.0
-    toe_distance: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1.0
+    """A plane slope at the tank's far end (scene beach, or still_water with a slope)."""
+
+    slope: Annotated[float, Field(gt=0.01, le=1.0, allow_inf_nan=False)] = Field(
+        1.0 / 6.0, description="Slope of the beach, rise over run (1/6 is 1:6).")
+    toe_distance: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(
+        1.0, description="Flat bottom in m between the end of R1 (x = 0 in still water) and the toe of the slope.")
 
 
 class ResolutionSpec(_Strict):
-    dx: Annotated[float, Field(gt=0.0005, le=1.0, allow_inf_nan=False)] = 0.02
-    h_over_dx: Annotated[float, Field(ge=1.0, le=2.0, allow_inf_nan=False)] = 1.2
+    """The particle spacing and the kernel's smoothing length."""
+
+    dx: Annotated[float, Field(gt=0.0005, le=1.0, allow_inf_nan=False)] = Field(
+        0.02, description="Initial particle spacing dx0 in m. water_depth/dx must be at least 10 and "
+        "wave.height/dx at least 2 (4 for accuracy).")
+    h_over_dx: Annotated[float, Field(ge=1.0, le=2.0, allow_inf_nan=False)] = Field(
+        1.2, description="Smoothing length h as a multiple of dx0.")
 
 
 class NumericsSpec(_Strict):
-    kernel: Literal["gaussian", "wendland"] = "gaussian"
-    delta: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.1
-    alpha: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = 0.001
-    cfl: Annotated[float, Field(gt=0, le=2.0, allow_inf_nan=False)] = 0.2
-    sound_speed_factor: Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)] = 10.0
-    dt: PosFloat | None = None
-    # how open (buffer) particles get their pressure: see engine/boundary/open_zone.py
-    open_pressure: Literal["extrapolate", "orlanski", "orlanski_lagrangian", "theory", "theory_inflow"] = "theory_inflow"
-    # how an open zone gets new particles: `refill` fills the free sites of its outer column (mass
-    # conserving); `clone` is the paper's rule, one 4 dx0 further out per particle that enters the
-    # tank, which empties the zone in an oscillating flow (engine/boundary/tank.py, docs/method.md)
-    open_creation: Literal["refill", "clone"] = "refill"
-    # the refill's block radius set each wave period so that the inflow passes into the tank what the
-    # outflow takes out (engine/boundary/flux_balance.py); false: the fixed REFILL_BLOCK = 0.9 dx0.
-    # null (default): on where the tank has both an inflow and an outflow open zone (paper-stokes at
-    # dx0 = 0.01 m: MAE_a 1.80 % against 3.09 %, mass +0.07 % against +0.63 %; at 0.02 and 0.04 m
-    # within the runs' spread, docs/validation.md), off on a beach, where it has not been measured
-    refill_balance: bool | None = None
-    # no-penetration: a fluid particle that reaches a wall's line is put back on it and loses its
-    # velocity into the wall (engine.scene.walls.hold_off_walls). null: on for `scene: beach`, whose
-    # backwash film is thinner than the ghost layer (paper-beach crossed its slope without it), off
-    # elsewhere, where the ghosts alone are the method (method.md section 3) and the stability
-    # suite's must-fail rows measure where they fail
-    no_penetration: bool | None = None
-    # particles that leave the domain box are deleted and counted (`particles_lost` in the report)
-    # up to this many over the run; one more ends the run (escaped_domain). null: 0.1 % of the mobile
-    # particles on a beach, where a lone particle of a run-up jet can skid up the frictionless slope
-    # and over its top end (paper-beach, 0.02 m, 8.22 s), none elsewhere
-    lost_particles_allowed: Annotated[int, Field(ge=0)] | None = None
-    # fluid density outside [0.8, 1.2] rho0 stops the run (density_out_of_band) once the band has been left
-    # (by any particle) at every step for longer than this many acoustic times h/c0, and at once beyond
-    # [0.7, 1.3] rho0. A swash front that hits the slope compresses a particle past 1.2 rho0 for about a
-    # millisecond, and the field relaxes (paper-beach at dx0 = 0.01 m, 36.20 s: 1.256 rho0 for 9 steps,
-    # 0.65 ms = 1.4 h/c0, then [0.90, 1.05] rho0 within 11 ms, docs/beach.md); a blow-up stays out or passes
-    # the outer band. 0: the band stops the run at once, the rule until session 14. Each excursion is
-    # reported (`density_excursions`).
-    density_excursion_acoustic: Annotated[float, Field(ge=0, le=1000, allow_inf_nan=False)] = 10.0
-    # a tank closed at the far end (a beach) must carry the wave's Stokes transport back: true adds
-    # the return current -g H^2 / (8 c d) (ramped as H^2) to the inflow's prescribed u and to R1's
-    # target. null (default): on where the tank has an inflow open zone and no outflow (a beach:
-    # paper-beach at dx0 = 0.04 m gained mass nine times as fast without it; at 0.02 m with it the
-    # level drifted 0.031 H over 20 periods, docs/beach.md), off elsewhere
-    return_current: bool | None = None
-    # relaxation zones blend u with weight a_r(chi) (method.md section 4) applied as a_r^(N dt / T):
-    # as strong per unit time as one blend every T/N, whatever dt is. null blends literally once per
-    # step, which at SPH time steps (~5000 per period at dx0 = 0.02 m) makes the zones nearly rigid
-    # and reflective (K_r 9 % against 3.7 % with N = 300 on paper-stokes; docs/method.md)
-    relaxation_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = 300.0
-    # the same for R2 alone (the absorbing zone); null: as relaxation_steps_per_period. R1 pins the
-    # generated wave to the theory; R2 absorbs a wave that arrives ahead of the second-order theory
-    # (third-order speed-up), and the harder it forces, the more it reflects (docs/validation.md)
-    relaxation_outflow_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = None
-    # a PI controller holds the tank's period-mean fluid mass at its still-water value with a uniform
-    # current at one open boundary, time constant this many wave periods; null (default): off. It
-    # compensated the clone rule's mass deficit; with the refill it raised the fluid-zone level
-    # (docs/method.md, engine/boundary/level_control.py)
-    level_control_periods: Annotated[float, Field(ge=0.5, le=1000, allow_inf_nan=False)] | None = None
-    # the ghosts' velocity (method.md section 3): `free_slip` mirrors the normal component only
-    # (u_g = u_m - 2 (u_m.n) n); `no_slip` gives the viscous term u_g = -u_m, so it drags the fluid
-    # next to every wall, the beach's slope included, while continuity keeps the free-slip velocity
-    # (Marrone et al. 2011). null (default): `no_slip` on `scene: beach`, whose frictionless slope let
-    # the swash run up 1.28 x Hunt (no slip: 0.94 x, paper-beach at dx0 = 0.02 m over 20 periods,
-    # docs/beach.md), `free_slip` elsewhere (the wave tanks' bottom and walls)
-    wall_slip: Literal["free_slip", "no_slip"] | None = None
-    # the fluid-ghost pair's pressure force -(P_i + P_g) grad W V_g / rho_i (method.md section 2, with the
-    # ghosts' P of section 3) may pull: true (default) is the method. false takes the pair's sum as
-    # max(P_i + P_g, 0), so a wall pushes and never pulls. At dx0 = 0.01 m a swash droplet in tension
-    # (P = -21 kPa) on paper-beach's slope was pulled onto it at 1,700 m/s^2, which the no-penetration
-    # rule cancels, and pushed up it at 490 m/s^2, to 9.6 m/s (docs/beach.md, session 13); not yet
-    # measured over a whole run
-    ghost_tension: bool = True
-    # the ghosts' velocity in continuity: `mirror` (the method) is their free-slip mirror velocity
-    # u_m - 2 (u_m.n) n; `wall` is the wall's own, zero (the ghosts never move), so a fluid particle's density
-    # follows its packing against them. With `mirror`, the fluid next to paper-beach's inclined ghost
-    # lattice packed 10 % closer than the lattice by 12 s with its density unchanged, under a pressure
-    # layer 0.24 rho0 g H below hydrostatic at 9-10 s; with `wall`: packing +1.8 %, layer -0.01 (0.02 m,
-    # docs/beach.md session 23). Over 20 periods at 0.02 m `wall` halved the noise figure (0.115 against
-    # 0.235; at 0.04 m 0.109 against 0.166) and the reflection (K_r 3.9 % against 7.8 %), and the run-up
-    # per period ran 0.12-0.16 m instead of 0.10-0.27 m (session 24); paper-stokes' MAE_p was 0.2 points
-    # higher with it. null (default): `wall` on `scene: beach`, `mirror` elsewhere
-    ghost_continuity: Literal["mirror", "wall"] | None = None
-    # a ghost whose mirror point has a sparse fluid neighbourhood, a Shepard sum s = sum_j W_j V_j below this
-    # (about 1 in the bulk, 0.5 at a flat free surface), takes the mirror's pressure scaled by s / this value;
-    # 0 is the method (method.md section 3). At dx0 = 0.01 m a swash droplet of five particles on
-    # paper-beach's slope (2-6 fluid and 15-21 ghost neighbours) rang at +-150 kPa: its ghosts, fitted to
-    # the droplet alone, copied its pressure, pulled it into the slope in tension and pushed it off
-    # compressed, until it passed 1.3 rho0 (36.4887 s); a smaller step after the first excursion did not
-    # stop it, 0.5 did to 38.6 s (docs/beach.md, session 17), and 0.2 too (session 18). At 0.02 m over 40 s
-    # the method diverged the same way at 33.53 s, and 0.5, from t = 0 or from the 32 s state, did not; with
-    # it the run-up was 0.95 x Hunt over 15 periods (session 19). null (default): 0.5 on `scene: beach`,
-    # 0 elsewhere (under water and at a flat free surface the two are the same)
-    ghost_dry_taper: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = None
+    """Numerical choices of the SPH scheme and of the boundaries. The nullable fields pick their value by
+    scene when null; docs/method.md gives the measurement behind each default."""
+
+    kernel: Literal["gaussian", "wendland"] = Field(
+        "gaussian", description="Smoothing kernel: gaussian (cut at 3h) or wendland (Wendland C2, support 2h).")
+    delta: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = Field(
+        0.1, description="delta-SPH density diffusion coefficient (0 turns the diffusion off).")
+    alpha: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] = Field(
+        0.001, description="Artificial viscosity coefficient (dimensionless).")
+    cfl: Annotated[float, Field(gt=0, le=2.0, allow_inf_nan=False)] = Field(
+        0.2, description="CFL number of the adaptive time step dt = cfl min(h/(c0+|u|), sqrt(h/|a|), h^2/nu).")
+    sound_speed_factor: Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)] = Field(
+        10.0, description="Numerical sound speed c0 as a multiple of sqrt(g d); raised to 10 u_max where the "
+        "expected flow speed needs it.")
+    dt: PosFloat | None = Field(
+        None, description="Fixed time step in s, at most 0.3 h/c0. null: the adaptive CFL step.")
+    open_pressure: Literal["extrapolate", "orlanski", "orlanski_lagrangian", "theory", "theory_inflow"] = Field(
+        "theory_inflow", description="Pressure of the open (buffer) particles: theory_inflow takes the wave "
+        "theory's pressure at the inflow and extrapolates from the interpolation node at the outflow; "
+        "extrapolate does so at both; theory imposes the theory at both; orlanski applies Orlanski's radiation "
+        "condition to the deviation from the incident wave; orlanski_lagrangian adds the open particles' advection.")
+    open_creation: Literal["refill", "clone"] = Field(
+        "refill", description="How an open zone gets new particles: refill fills the free lattice sites of its "
+        "outer column (mass conserving); clone is the paper's rule, one particle a zone width further out per "
+        "particle that enters the tank.")
+    refill_balance: bool | None = Field(
+        None, description="Set the refill's block radius each wave period so that the inflow passes into the "
+        "tank what the outflow takes out; false keeps it at 0.9 dx0. null: on where the tank has both an inflow "
+        "and an outflow open zone, off on a beach.")
+    no_penetration: bool | None = Field(
+        None, description="Put a fluid particle that reaches a wall's line back on it and remove its velocity "
+        "into the wall. null: on for scene beach, off elsewhere.")
+    lost_particles_allowed: Annotated[int, Field(ge=0)] | None = Field(
+        None, description="Particles that may leave the domain box over the run (deleted and counted as "
+        "particles_lost); one more ends the run as escaped_domain. null: 0.1 % of the mobile particles on a "
+        "beach, none elsewhere.")
+    density_excursion_acoustic: Annotated[float, Field(ge=0, le=1000, allow_inf_nan=False)] = Field(
+        10.0, description="How long, in acoustic times h/c0, the fluid density may stay outside [0.8, 1.2] rho0 "
+        "before the run stops as density_out_of_band; beyond [0.7, 1.3] rho0 it stops at once. 0: stop at the "
+        "first step outside the band.")
+    return_current: bool | None = Field(
+        None, description="Add the return current -g H^2/(8 c d) (ramped as H^2) to the inflow's prescribed "
+        "velocity and R1's target, to carry the wave's Stokes transport back out of a tank closed at the far end. "
+        "null: on where the tank has an inflow open zone and no outflow (a beach), off elsewhere.")
+    relaxation_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = Field(
+        300.0, description="The relaxation zones blend the velocity as strongly per unit time as this many "
+        "literal blends per wave period, whatever dt is. null: one literal blend per time step.")
+    relaxation_outflow_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = Field(
+        None, description="The same for R2, the absorbing zone, alone. null: as relaxation_steps_per_period.")
+    level_control_periods: Annotated[float, Field(ge=0.5, le=1000, allow_inf_nan=False)] | None = Field(
+        None, description="Hold the tank's period-mean fluid mass at its still-water value with a uniform "
+        "current at the inflow open boundary (a PI law), time constant this many wave periods. null: off.")
+    wall_slip: Literal["free_slip", "no_slip"] | None = Field(
+        None, description="Wall ghosts' velocity in the viscous term: free_slip mirrors the normal component "
+        "only; no_slip gives -u, which drags the fluid along the wall. null: no_slip on scene beach, free_slip "
+        "elsewhere.")
+    ghost_tension: bool = Field(
+        True, description="Whether a fluid-ghost pair's pressure force may pull (the method). false takes the "
+        "pair's pressure sum as max(P_i + P_g, 0), so a wall only pushes.")
+    ghost_continuity: Literal["mirror", "wall"] | None = Field(
+        None, description="Ghosts' velocity in the continuity equation: mirror (the method) their free-slip "
+        "mirror velocity; wall the wall's own, zero, so a particle's density rises as it packs against the "
+        "wall. null: wall on scene beach, mirror elsewhere.")
+    ghost_dry_taper: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = Field(
+        None, description="A ghost whose mirror point's Shepard sum s is below this value takes the mirror's "
+        "pressure scaled by s / value (s is about 1 in the bulk, 0.5 at a flat free surface); 0 is the method. "
+        "null: 0.5 on scene beach, 0 elsewhere.")
 
 
 def _check_name(v: str) -> str:
@@ -192,26 +187,37 @@ def _check_name(v: str) -> str:
 
 
 class GaugeSpec(_Strict):
-    name: str
-    x: FiniteFloat
+    """A wave gauge: the free-surface elevation eta(t) at one x."""
+
+    name: str = Field(description="The gauge's name in gauges.nc and summary.json (letters, digits, '_', '.', '-').")
+    x: FiniteFloat = Field(description="Position in m; must lie in the fluid zone, between the relaxation zones.")
 
     _name = field_validator("name")(classmethod(lambda cls, v: _check_name(v)))
 
 
 class ProbeSpec(_Strict):
-    name: str
-    x: FiniteFloat
-    z: FiniteFloat
+    """A pressure probe at one point under water."""
+
+    name: str = Field(description="The probe's name in gauges.nc (letters, digits, '_', '.', '-').")
+    x: FiniteFloat = Field(description="Position along the tank in m.")
+    z: FiniteFloat = Field(description="Elevation in m, from -depth at the bottom to 0 at the still-water level.")
 
     _name = field_validator("name")(classmethod(lambda cls, v: _check_name(v)))
 
 
 class OutputSpec(_Strict):
-    gauge_rate_hz: Annotated[float, Field(gt=0, le=10000, allow_inf_nan=False)] = 50.0
+    """What the run records."""
+
+    gauge_rate_hz: Annotated[float, Field(gt=0, le=10000, allow_inf_nan=False)] = Field(
+        50.0, description="Sampling rate in Hz of the gauges, probes and fluid mass in gauges.nc.")
 
 
 class AnalysisSpec(_Strict):
-    window: tuple[FiniteFloat, FiniteFloat] | None = None
+    """How summary.json's error metrics are computed."""
+
+    window: tuple[FiniteFloat, FiniteFloat] | None = Field(
+        None, description="[t0, t1] in s over which MAE_a, MAE_p and the wave heights are computed. null: from "
+        "the end of the ramp plus the group-velocity travel from x = 0 to the gauge plus one period, to the end.")
 
     @field_validator("window")
     @classmethod
@@ -222,21 +228,34 @@ class AnalysisSpec(_Strict):
 
 
 class CaseSpec(_Strict):
-    name: str = "case"
-    scene: Literal["still_water", "wave_tank", "beach"] = "still_water"
-    water_depth: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = 0.5
-    wave: WaveSpec = WaveSpec()
-    tank: TankSpec = TankSpec()
-    beach: BeachSpec | None = None
-    resolution: ResolutionSpec = ResolutionSpec()
-    numerics: NumericsSpec = NumericsSpec()
-    boundary: Literal["open_relaxation", "relaxation_only", "open_only"] = "open_relaxation"
-    duration: Annotated[float, Field(gt=0, le=MAX_DURATION_S, allow_inf_nan=False)] = 3.0
-    gauges: list[GaugeSpec] = Field(default_factory=list, max_length=64)
-    probes: list[ProbeSpec] = Field(default_factory=list, max_length=64)
-    output: OutputSpec = OutputSpec()
-    analysis: AnalysisSpec = AnalysisSpec()
-    allow_outside_validity: bool = False
+    """A whole case: the scene, its wave, resolution, numerics, duration and what to record."""
+
+    name: str = Field("case", description="The case's name: the default output folder (runs/<name>) and a "
+                      "label in the results (letters, digits, '_', '.', '-').")
+    scene: Literal["still_water", "wave_tank", "beach"] = Field(
+        "still_water", description="still_water: a closed tank at rest (with a slope if beach is given); "
+        "wave_tank: a flat-bottomed tank with a wave boundary at each end; beach: a wave boundary at x = 0 and "
+        "a plane slope at the far end.")
+    water_depth: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)] = Field(
+        0.5, description="Still-water depth d in m (at the toe on a beach).")
+    wave: WaveSpec = Field(WaveSpec(), description="The generated wave.")
+    tank: TankSpec = Field(TankSpec(), description="Tank length and relaxation zones.")
+    beach: BeachSpec | None = Field(None, description="The slope; required for scene beach. null: no slope.")
+    resolution: ResolutionSpec = Field(ResolutionSpec(), description="Particle spacing and smoothing length.")
+    numerics: NumericsSpec = Field(NumericsSpec(), description="Numerical choices of the scheme and boundaries.")
+    boundary: Literal["open_relaxation", "relaxation_only", "open_only"] = Field(
+        "open_relaxation", description="The wave boundary: open_relaxation (open buffer particles and "
+        "relaxation zones, the method), relaxation_only (relaxation zones in a closed tank) or open_only "
+        "(open particles alone).")
+    duration: Annotated[float, Field(gt=0, le=MAX_DURATION_S, allow_inf_nan=False)] = Field(
+        3.0, description="Simulated time in s.")
+    gauges: list[GaugeSpec] = Field(default_factory=list, max_length=64, description="Wave gauges, at most 64.")
+    probes: list[ProbeSpec] = Field(default_factory=list, max_length=64, description="Pressure probes, at most 64.")
+    output: OutputSpec = Field(OutputSpec(), description="Sampling of the recorded series.")
+    analysis: AnalysisSpec = Field(AnalysisSpec(), description="The error metrics' time window.")
+    allow_outside_validity: bool = Field(
+        False, description="Run an airy or stokes2 wave past its Ursell validity limit, with a warning, instead "
+        "of refusing it (breaking waves are always refused).")
 
     _name = field_validator("name")(classmethod(lambda cls, v: _check_name(v)))
 
