@@ -18,20 +18,24 @@ imbalance per period. r_b stays in [R_MIN, R_MAX]. The counts are whole particle
 exact on resume (its state is in the checkpoint).
 
 The counts carry the noise of whole particles crossing, ~sqrt(2 S) a period, which moves r_b by
-GAIN sqrt(2 / S) a period: 0.03 at S = 86 (dx0 = 0.01 m), but 0.12 at S = 5.4 (0.04 m), where
-r_b random-walked over its whole range (docs/validation.md, session 6). Below NOISE_S the gain
-falls as sqrt(S / NOISE_S), which keeps that noise at its S = NOISE_S size and settles more slowly
-(the time constant grows as 1 / gain).
+GAIN sqrt(2 / S) a period. The controller allows r_b a random walk of R_WALK = 0.03 dx0 a period (a
+tenth of the span between the radius that balances at one dx0 and at the next, 0.9 and 0.95 dx0 at
+0.01 and 0.02 m above): the gain is GAIN while GAIN sqrt(2 / S) <= R_WALK, i.e. S >= NOISE_S =
+2 (GAIN / R_WALK)^2 = 89 particles a period, and falls as sqrt(S / NOISE_S) below, which keeps the
+walk at R_WALK and settles more slowly (the time constant grows as 1 / gain). Without it r_b
+random-walked over its whole range at S = 5.4 (paper-stokes at 0.04 m). S, and with it the gain, comes
+from the case (H, T, d, dx0); GAIN, R_WALK and the bounds are in units of dx0 and of the imbalance.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-GAIN = 0.2
-NOISE_S = 86.0  # particles per period: below it the gain is scaled down to the count noise
+GAIN = 0.2  # corrects about half of an imbalance a period (the inflow falls by ~2.8 S per unit of r_b)
+R_WALK = 0.03  # dx0: the block radius's random walk a period that the count noise may cause
+NOISE_S = 2.0 * (GAIN / R_WALK) ** 2  # particles per period: below it the gain falls with the count noise
 R_MIN = 0.8  # dx0; below, refilled columns pack closer than 0.8 of the lattice
-R_MAX = 1.1
+R_MAX = 1.1  # dx0; above, a site stays blocked by a particle a whole lattice spacing away
 
 
 def gain_for(stokes_per_period: float) -> float:
