@@ -113,19 +113,45 @@ def test_runs_dir_is_a_file(tmp_path):
     assert list(store.root.rglob("summary.json")) == []
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes through directory permissions")
+READ_ONLY_CHECK = """
+import errno, json, sys
+from pathlib import Path
+from workflows.specs import resolve
+from workflows.store import Store
+store = Store(Path(sys.argv[1]))
+try:
+    store.run(resolve("still-water", {"resolution.dx": 0.05, "duration": 0.05}))
+    out = {"raised": None}
+except OSError as e:
+    out = {"raised": e.errno, "message": str(e)}
+out["summaries"] = len(list(store.root.rglob("summary.json")))
+print(json.dumps(out))
+"""
+# root writes through directory permissions: without the capabilities that let it, it is held to them
+AS_A_USER = ["setpriv", "--bounding-set=-dac_override,-dac_read_search"] if os.geteuid() == 0 else []
+
+
 def test_read_only_store_directory(tmp_path):
-    store = Store(tmp_path / "store")
-    store.root.mkdir()
-    store.root.chmod(0o555)
+    """A store whose root its user cannot write: EACCES naming the root, nothing written (as root, the store
+    runs in a child process without the capabilities that let root write anywhere)."""
+    import json
+    import subprocess
+    import sys
+
+    root = tmp_path / "store"
+    root.mkdir()
+    root.chmod(0o555)
     try:
-        with pytest.raises(OSError) as info:
-            store.run(_spec())
-        assert info.value.errno == errno.EACCES
-        assert str(store.root) in str(info.value)
-        assert list(store.root.rglob("summary.json")) == []
+        repo = Path(__file__).resolve().parents[1]
+        res = subprocess.run([*AS_A_USER, sys.executable, "-c", READ_ONLY_CHECK, str(root)], capture_output=True,
+                             text=True, cwd=repo, env={**os.environ, "PYTHONPATH": str(repo)}, timeout=300)
+        assert res.returncode == 0, res.stderr
+        out = json.loads(res.stdout.strip().splitlines()[-1])
+        assert out["raised"] == errno.EACCES
+        assert str(root) in out["message"]
+        assert out["summaries"] == 0
     finally:
-        store.root.chmod(0o755)
+        root.chmod(0o755)
 
 
 def test_permission_denied_on_the_work_directory(tmp_path, monkeypatch):
