@@ -476,16 +476,6 @@ def test_closed_slope_tank_with_observers(tmp_path):
     print(f"closed slope tank: {res.steps} steps, {sim.P.n} particles, {wall:.1f} s")
 
 
-def _has_open_boundary() -> bool:
-    try:
-        from engine.boundary import make_boundary  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-@pytest.mark.skipif(not _has_open_boundary(),
-                    reason="engine.boundary (the open inflow a beach scene needs) is not importable yet")
 def test_coarse_paper_beach_runs_up_and_stays_above_the_slope(tmp_path):
     from engine.simulation import Simulation
     from workflows.beach_observers import attach_beach_observers

@@ -458,10 +458,6 @@ def test_neighbour_lists_equal_brute_force_and_regrow():
 
 def test_half_neighbour_lists_hold_each_pair_once():
     """The symmetric pair evaluation's list: pair (i, j) once, in row min(i, j); wall-wall pairs left out."""
-    import inspect
-
-    if "half" not in inspect.signature(NeighborList.build).parameters:
-        pytest.skip("this engine builds full lists only")
     rng = np.random.default_rng(19)
     n = 300
     x = rng.uniform(0.0, 0.4, n)

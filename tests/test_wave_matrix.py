@@ -10,7 +10,7 @@ import pytest
 
 from engine.case import estimate_particles, layout, sound_speed
 from engine.waves.stokes import wavenumber
-from validation.analysis import analyse, height_decay
+from validation.analysis import height_decay
 from workflows.campaigns import builtin_campaigns, expand, load_campaign, run_campaign
 from workflows.specs import SpecError, resolve
 
