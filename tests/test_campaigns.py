@@ -282,6 +282,33 @@ def test_planner_from_records_and_from_nothing(tmp_path):
         plan(spec, -1.0, store)
 
 
+def test_planner_predicts_a_new_wave_from_the_dimensionless_fit(tmp_path):
+    """Synthetic wave runs whose error is exactly 0.5 (H/dx0)^-1.5 e^(0.1 kd) (H/L)^0.4: the fit recovers
+    the law, and a wave not on record gets the dx0 the law gives for the target."""
+    from workflows.planner import dimensionless_fit, wave_numbers
+
+    def law(spec):
+        r, kd, steep = wave_numbers(spec)
+        return 0.5 * r ** -1.5 * math.exp(0.1 * kd) * steep ** 0.4
+
+    store = Store(tmp_path)
+    for depth, height, period in ((0.5, 0.1, 1.2), (0.45, 0.06, 1.6), (0.55, 0.08, 0.9)):
+        for dx in (0.02, 0.0125, 0.01):
+            over = {"water_depth": depth, "wave.height": height, "wave.period": period, "probes": []}
+            spec = resolve("paper-stokes", {"resolution.dx": dx, **over})
+            _store_synthetic(store, "paper-stokes", dx, law(spec), **over)
+    fit = dimensionless_fit(store)
+    assert fit["n"] == 9 and fit["rms_log_error"] < 1e-9
+    assert fit["coefficients"][1:] == pytest.approx([-1.5, 0.1, 0.4], abs=1e-6)
+    new = resolve("paper-stokes", {"water_depth": 0.47, "wave.height": 0.07, "wave.period": 1.3, "probes": []})
+    res = plan(new, 0.02, store)
+    assert res["basis"] == "dimensionless" and "wave runs" in res["note"]
+    ratio = (0.02 / (0.5 * math.exp(0.1 * wave_numbers(new)[1]) * wave_numbers(new)[2] ** 0.4)) ** (1 / -1.5)
+    assert res["recommended_dx"] == pytest.approx(nice_floor(0.07 / ratio))
+    assert res["predicted_error"] <= 0.02
+    assert dimensionless_fit(Store(tmp_path / "empty")) is None
+
+
 # ---------------------------------------------------------------- the CLI
 
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys):

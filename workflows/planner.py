@@ -6,7 +6,9 @@ at least three completed runs with an MAE it fits error = C dx^p and solves for
 dx; otherwise it takes the coarsest recorded dx that met the target. Costs:
 particles from engine.case.estimate_particles, steps = duration / dt with
 dt = cfl h / c0 (or the case's fixed dt), wall time = particle-steps / the
-measured particle-steps per second on record (default DEFAULT_RATE).
+measured particle-steps per second on record (default DEFAULT_RATE). A wave with
+no run of its own on record takes its dx from a dimensionless fit of every wave
+run on record (a wave matrix): error against H/dx0, kd and H/L.
 The error is max(mae_a, mae_p), a fraction.
 """
 
@@ -16,7 +18,10 @@ import json
 import math
 import statistics
 
+import numpy as np
+
 from engine.case import CaseSpec, estimate_particles, resolve_case, sound_speed
+from engine.waves.stokes import wavenumber
 from validation.convergence import fit_power_law, number, worst_mae
 from validation.report import jsonable
 from workflows.store import Store
@@ -123,6 +128,50 @@ def _estimates_vs_record(spec: CaseSpec, records: list[dict], rate: float, facto
     return out
 
 
+MIN_DIMENSIONLESS_RUNS = 6  # runs a dimensionless fit needs (4 coefficients, 2 to spare)
+
+
+def wave_numbers(spec: CaseSpec) -> tuple[float, float, float]:
+    """(H/dx0, kd, H/L) of a wave case, kd and L from linear dispersion."""
+    k = wavenumber(spec.wave.period, spec.water_depth)
+    return spec.wave.height / spec.resolution.dx, k * spec.water_depth, spec.wave.height * k / (2 * math.pi)
+
+
+def dimensionless_fit(store: Store) -> dict | None:
+    """ln(error) = c0 + c1 ln(H/dx0) + c2 kd + c3 ln(H/L) by least squares over every completed wave-tank run
+    on record with an MAE (a wave matrix and the studies), or None with fewer than MIN_DIMENSIONLESS_RUNS
+    runs or a degenerate design (fewer than three distinct H/dx0 or two distinct kd)."""
+    rows = []
+    for _, other, summary in store.records():
+        err = worst_mae(summary)
+        if other.scene != "wave_tank" or summary.get("status") != "completed" or not (err > 0 and math.isfinite(err)):
+            continue
+        rows.append((*wave_numbers(other), err))
+    if len(rows) < MIN_DIMENSIONLESS_RUNS:
+        return None
+    a = np.array(rows)
+    if len(np.unique(np.round(a[:, 0], 6))) < 3 or len(np.unique(np.round(a[:, 1], 6))) < 2:
+        return None
+    design = np.column_stack([np.ones(len(a)), np.log(a[:, 0]), a[:, 1], np.log(a[:, 2])])
+    coef, *_ = np.linalg.lstsq(design, np.log(a[:, 3]), rcond=None)
+    resid = np.log(a[:, 3]) - design @ coef
+    return {"coefficients": [float(c) for c in coef], "n": len(a),
+            "rms_log_error": float(np.sqrt(np.mean(resid ** 2))),
+            "form": "ln(error) = c0 + c1 ln(H/dx0) + c2 kd + c3 ln(H/L)"}
+
+
+def dimensionless_dx(spec: CaseSpec, fit: dict, target_mae: float) -> tuple[float, float] | None:
+    """(dx0, predicted error at it) for the target from the dimensionless fit; None when the fitted error does
+    not fall with H/dx0 (c1 >= 0)."""
+    c0, c1, c2, c3 = fit["coefficients"]
+    if c1 >= 0:
+        return None
+    _, kd, steep = wave_numbers(spec)
+    ratio = math.exp((math.log(target_mae) - c0 - c2 * kd - c3 * math.log(steep)) / c1)
+    dx = nice_floor(spec.wave.height / ratio)
+    return dx, math.exp(c0 + c1 * math.log(spec.wave.height / dx) + c2 * kd + c3 * math.log(steep))
+
+
 def plan(spec: CaseSpec, target_mae: float, store: Store, candidates: tuple[float, ...] = STANDARD_DX) -> dict:
     """The recommendation: {recommended_dx, basis, predicted_error, estimate, fit, records, estimates, rate, note}."""
     if not (isinstance(target_mae, (int, float)) and target_mae > 0 and math.isfinite(target_mae)):
@@ -149,14 +198,25 @@ def plan(spec: CaseSpec, target_mae: float, store: Store, candidates: tuple[floa
             choice.append((dx_fit, "fit", fit["C"] * dx_fit ** fit["p"]))
     elif fit is not None:
         out["note"] = f"fitted order p = {fit['p']:.2f} <= 0: the error does not fall with dx on record; "
+    if not choice and not usable and spec.scene == "wave_tank":
+        dfit = dimensionless_fit(store)
+        out["dimensionless_fit"] = dfit
+        pick = dimensionless_dx(spec, dfit, target_mae) if dfit is not None else None
+        if pick is not None:
+            choice.append((pick[0], "dimensionless", pick[1]))
     if choice:
         dx, basis, err = max(choice, key=lambda c: c[0])
         est = cost_estimate(spec, dx, rate, factor)
         out.update(recommended_dx=dx, basis=basis, predicted_error=err, estimate=est)
         if not est["valid"]:
             out["note"] += f"dx = {dx:g} m is refused by the case checks ({est['reason']}); "
-        out["note"] += ("coarsest dx on record that met the target" if basis == "record"
-                        else f"from error = {fit['C']:.3g} dx^{fit['p']:.2f} fitted to {fit['n']} runs")
+        if basis == "dimensionless":
+            d = out["dimensionless_fit"]
+            out["note"] += (f"no run of this case on record: from {d['form']} fitted to {d['n']} wave runs "
+                            f"(rms error of the fit {d['rms_log_error']:.2f} in ln)")
+        else:
+            out["note"] += ("coarsest dx on record that met the target" if basis == "record"
+                            else f"from error = {fit['C']:.3g} dx^{fit['p']:.2f} fitted to {fit['n']} runs")
     elif usable:
         finest = min(usable, key=lambda r: r["dx"])
         out["basis"] = "record"
