@@ -1,1 +1,1 @@
-"""Benchmarks of the engine (issue 8): `python -m benchmarks.throughput`."""
+"""Benchmarks: `python -m benchmarks.throughput` (the engine) and `python -m benchmarks.service_load` (the service)."""

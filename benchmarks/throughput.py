@@ -144,7 +144,7 @@ def list_support_fraction(sim) -> float:
     """Share of the Verlet list's pairs (support + skin) that lie inside the kernel support now: the
     pair passes skip the rest. A fresh lattice puts whole rings of neighbours in the skin (0.82 on
     paper-stokes at dx0 = 0.01 m), a developed wave far fewer (0.91 at t = 4 s), so a lattice times
-    ~10 % less pair work per listed pair than a real run (docs/performance.md, session 6)."""
+    ~10 % less pair work per listed pair than a real run."""
     P = sim.P
     listed, inside = _listed_in_support(P.n, P.x, P.z, sim.nlist.nbr, sim.nlist.nnb, sim.rc ** 2)
     return inside / max(listed, 1)

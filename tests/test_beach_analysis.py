@@ -1,4 +1,4 @@
-"""Beach run-up analysis (issue 4): run-up detection, metrics, Hunt, snapshots, and short runs.
+"""Beach run-up analysis: run-up detection, metrics, Hunt, snapshots, and short runs.
 
 Given / When / Then, smallest inputs that show each behaviour; the two
 simulations are coarse (a closed still-water slope tank today, and the open
@@ -482,7 +482,7 @@ def test_coarse_paper_beach_runs_up_and_stays_above_the_slope(tmp_path):
 
     # The literal per-step relaxation blend: at this coarse size the beach survives only ~4.5 s with
     # either blend (literal: density at the run-up tongue at 4.49 s; per-time: a particle through the
-    # slope at x = 7.72 m at 4.64 s, docs/beach.md), and with the per-time default the first wave's
+    # slope at x = 7.72 m at 4.64 s), and with the per-time default the first wave's
     # run-up is still -1.8 mm at 4 s (it peaks at +2.5 mm at 4.2 s). The literal blend drives the first
     # wave up the slope (+56 mm) inside the window this CI test can afford.
     spec = builtin_spec("paper-beach", {"resolution.dx": 0.04, "numerics.dt": None, "duration": 4.0,

@@ -1,4 +1,4 @@
-"""CI keeps the throughput benchmark working (issue 8): it runs at a tiny size and prints; no timing is asserted."""
+"""CI keeps the throughput benchmark working: it runs at a tiny size and prints; no timing is asserted."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Checkpoint and resume (issue 6): a resumed run gives the gauges of an uninterrupted one, to round-off.
+"""Checkpoint and resume: a resumed run gives the gauges of an uninterrupted one, to round-off.
 
 Given a short case run without interruption, when the same case is checkpointed at mid-time, the state
 saved to .npz and loaded into a fresh Simulation that finishes the run, then every sampled series equals

@@ -1,4 +1,4 @@
-"""The `wavetank` command line as a user types it (issue 2, "The CLI (a contract)").
+"""The `wavetank` command line as a user types it (a contract: docs/reference/cli.md).
 
 Each test runs the installed console script in a subprocess and checks exit
 codes, stderr and the three result files.

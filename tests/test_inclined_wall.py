@@ -1,4 +1,4 @@
-"""Issue 2 acceptance: an inclined wall (a 1:6 slope under still water) stays just as quiet.
+"""An inclined wall (a 1:6 slope under still water) stays just as quiet.
 
 A closed tank, d = 0.5 m, flat bottom for 0.5 m, then a 1:6 slope up past the
 still-water line (the right end, shoreline at x = 3.5 m), dx0 = 0.02 m, 2.5 s.

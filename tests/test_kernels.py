@@ -1,6 +1,6 @@
 """The SPH kernels, the renormalised density gradient, MLS and the neighbour search.
 
-Accuracy properties (issue 2, "What it must show") on regular and jittered
+Accuracy properties on regular and jittered
 lattices, then every njit kernel against its slow NumPy twin in tests/naive.py
 on a few dozen random particles.
 """

@@ -1,4 +1,4 @@
-"""Numba kernels are cached on disk: a second process loads them and compiles nothing (issue 2).
+"""Numba kernels are cached on disk: a second process loads them and compiles nothing.
 
 Two fresh interpreters each run a tiny still-water case; the second must find
 every main kernel in the cache (`dispatcher.stats`: hits, no misses).

@@ -1,4 +1,4 @@
-"""schemathesis against the service's own OpenAPI schema, in process (issue 6: "no 500, ever").
+"""schemathesis against the service's own OpenAPI schema, in process: no 500, ever.
 
 The schema is read from the ASGI app (`/openapi.json`), and every operation in it gets generated requests,
 valid and invalid, sent to the same app in process (no server, no Dask: the job runner is off, so accepted

@@ -1,4 +1,4 @@
-"""Issue 2 acceptance: water at rest stays at rest (d = 0.5 m, 1 m closed tank, dx0 = 0.02 m, 3 s).
+"""Water at rest stays at rest (d = 0.5 m, 1 m closed tank, dx0 = 0.02 m, 3 s).
 
 One run (module fixture, ~40 s alone on 2 cores) serves every assertion:
 - pressure: each probe within 2 % of rho0 g |z| (time mean over the last second);

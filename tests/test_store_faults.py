@@ -1,4 +1,4 @@
-"""A disk-full or unwritable store gives a clear error on the run, never a corrupt or half file (issue 6).
+"""A disk-full or unwritable store gives a clear error on the run, never a corrupt or half file.
 
 Given a run through the content-addressed store, when the disk fills up while one of its files is being
 written (ENOSPC raised by the real writers: fsync of summary.json or case.yaml, the NetCDF library half-way

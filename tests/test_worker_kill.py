@@ -1,4 +1,4 @@
-"""A Dask worker killed with SIGKILL in the middle of a run (issue 6, Faults).
+"""A Dask worker killed with SIGKILL in the middle of a run.
 
 A real embedded cluster (workflows.cluster.get_client: one nanny-supervised worker process per slot). The
 test finds the worker process that is running a case (its progress file is fresh), and kills it with

@@ -1,4 +1,4 @@
-"""Beach analysis (issue 4): run-up against Hunt, shoaling at the gauges, and the
+"""Beach analysis: run-up against Hunt, shoaling at the gauges, and the
 pressure noise next to the open boundary.
 
 Inputs are plain data: the run-up series and pressure-noise samples a
@@ -7,7 +7,7 @@ the gauge series (times, eta) and the case spec. `beach_metrics` returns the
 summary.json keys; every key is present, None with a `<key>_reason` when it
 cannot be computed (no wave, window too short).
 
-Definitions (docs/beach.md has the reasoning):
+Definitions (docs/method.md, "How the figures are measured", has the reasoning):
 - run-up R(t): elevation above still water of the highest wet point on the
   slope (engine.diagnostics.runup, kernel-sum front; the highest-particle
   estimate is reported beside it), after a running median of 5 samples
@@ -92,7 +92,7 @@ class BeachRecord:
 
     SERIES = ("runup_t", "runup_z", "runup_x", "runup_particle_z", "runup_particle_x",
               "runup_connected_z", "runup_connected_x", "min_normal_distance", "n_below")
-    ADDED = ("runup_connected_z", "runup_connected_x")  # since session 19: NaN in older checkpoints and CSVs
+    ADDED = ("runup_connected_z", "runup_connected_x")  # NaN in checkpoints and CSVs written before they existed
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: np.asarray(getattr(self, k), dtype=np.float64) for k in self.SERIES}
@@ -121,7 +121,7 @@ class BeachRecord:
         self.set_series(st)
         self.noise = json.loads(str(np.asarray(st["noise_json"]).item()))
         self.done = {str(x) for x in np.atleast_1d(st["done"])} if np.size(st["done"]) else set()
-        if "snapshots_json" in st:  # checkpoints before session 12 have none (and no snapshot observers)
+        if "snapshots_json" in st:  # older checkpoints have none (and no snapshot observers)
             snaps = json.loads(str(np.asarray(st["snapshots_json"]).item()))
             self.files = list(snaps["files"])
             self.figure_files = list(snaps["figure_files"])

@@ -1,6 +1,6 @@
 """Where a particle's rates come from: its forces and density rate split by the kind of its neighbours.
 
-    python -m validation.pair_split runs/s13/beach01_cfl --box 10.9 11.5 0.10 0.25
+    python -m validation.pair_split beach01 --box 10.9 11.5 0.10 0.25
     python -m validation.pair_split CHECKPOINT.npz --fastest 5
 
 The engine sums each fluid particle's pressure force, viscous force, continuity and δ-SPH diffusion over all

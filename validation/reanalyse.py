@@ -1,14 +1,14 @@
 """Recompute the metrics of finished runs from their files, with the analysis rules of this version.
 
-    python -m validation.reanalyse runs/s4/p04_theory var/store/runs/222a065d788d1304 ...
+    python -m validation.reanalyse ps04 var/store/runs/222a065d788d1304 ...
 
 Each directory needs case.yaml (the resolved case) and gauges.nc (time, eta); its summary.json,
 when present, gives the figures the run was stored with, printed beside the new ones. Nothing is
 written unless `--update` is given: then each summary.json gets the new metrics (the old ones under
-`reanalysed.previous`). The mass change is recomputed when gauges.nc holds the `fluid_mass` series
-(runs since session 5); for older files it stays as the run computed it. A beach run's run-up keys
-are recomputed from its runup.csv (validation.beach.runup_keys). Used when an analysis rule
-changes (the analysis window of session 4, validation/analysis.py) to put old runs on the new footing.
+`reanalysed.previous`). The mass change is recomputed when gauges.nc holds the `fluid_mass`
+series; for older files it stays as the run computed it. A beach run's run-up keys are
+recomputed from its runup.csv (validation.beach.runup_keys). Used when an analysis rule changes
+(validation/analysis.py, CHANGELOG.md) to put old runs on the new footing.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ RUNUP_KEYS = ("runup_m", "runup_max_m", "runup_raw_m", "runup_raw_max_m", "runup
 
 
 def read_run(run_dir: Path) -> tuple[CaseSpec, np.ndarray, np.ndarray, np.ndarray]:
-    """(spec, times, eta (time, gauge), fluid mass (empty before session 5)) of a finished run's
+    """(spec, times, eta (time, gauge), fluid mass (empty in files without the series)) of a finished run's
     case.yaml and gauges.nc."""
     import xarray as xr
 

@@ -1,8 +1,8 @@
-"""Validation run of issue 4: regular-wave run-up on the 1:6 beach (paper-beach).
+"""Validation run of regular-wave run-up on the 1:6 beach (paper-beach).
 
-    python -m validation.run_beach --dx 0.02 --out runs/beach-0.02      # 20 periods
-    python -m validation.run_beach --dx 0.01 --out runs/beach-0.01
-    python -m validation.run_beach --coarse --out runs/beach-coarse     # CI-sized
+    python -m validation.run_beach --dx 0.02 --out beach-0.02      # 20 periods
+    python -m validation.run_beach --dx 0.01 --out beach-0.01
+    python -m validation.run_beach --coarse --out beach-coarse     # CI-sized
     python -m validation.run_beach --dx 0.02 --set numerics.dt=null      # the CFL step, not 1e-4 s
 
 It drives the product the way a user does -- `wavetank run <case> --snapshots`
@@ -14,7 +14,7 @@ exactly the path whose outputs the numbers come from; of workflows/ this driver
 script uses only the `--set` parser (workflows.specs.parse_sets). Each run writes its
 directory (summary.json, gauges.nc, case.yaml, runup.csv, snapshots/ with
 pressure.png and the VTK series); this script adds beach_validation.json
-and prints the figures of issue 4's "What it must show".
+and prints each figure with its check (docs/results.md, paper-beach).
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ def checks(spec, beach: dict, still: dict | None) -> dict:
         res[key] = beach.get(key)
     if "runup_m" not in beach:
         res["error"] = ("summary.json has no beach keys: run_case does not merge validation.beach.beach_metrics "
-                        "yet (docs/beach.md, 'Wiring')")
+                        "(workflows/runner.py)")
     if still is not None:
         res["boundary_pressure_noise_floor"] = still.get("boundary_pressure_noise")
         res["boundary_pressure_noise_hf_floor"] = still.get("boundary_pressure_noise_hf")

@@ -1,6 +1,6 @@
-"""Validation runs of the open relaxation boundary (issue 3): paper-stokes and other waves.
+"""Validation runs of the open relaxation boundary: paper-stokes and other waves.
 
-    python -m validation.run_stokes --dx 0.02 0.01 --duration 20 --out runs/validation
+    python -m validation.run_stokes --dx 0.02 0.01 --duration 20 --out validation-runs
     python -m validation.run_stokes --boundary open_relaxation relaxation_only open_only --dx 0.02
     python -m validation.run_stokes --set wave.period=0.9 --set wave.height=0.06 --dx 0.01
     python -m validation.run_stokes --coarse        # what CI runs: dx0 = 0.04 m, 8 s

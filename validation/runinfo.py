@@ -1,6 +1,6 @@
 """What a run has shown so far: its metrics from its files, finished or not, with crests and troughs apart.
 
-    python -m validation.runinfo runs/s10/lw01_sf [runs/s10/beach02_ret_ns ...] [--checkpoint]
+    python -m validation.runinfo p01 [beach02 ...] [--checkpoint]
 
 For a finished run (case.yaml and gauges.nc in the directory) the gauges are read from gauges.nc; for
 one still running or stopped (only OUT/checkpoint.npz of validation.run_long or `wavetank run

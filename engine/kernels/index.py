@@ -14,7 +14,7 @@ ghosts' MLS (engine.kernels.ghosts) and the list build (engine.neighbors). Measu
 23 s state (62,464 particles, 1.28 M listed pairs), one thread, minimum of 30-40 calls each, bit for bit the
 same results: the density-gradient pass 12.05 -> 11.10 ms, the force pass 8.75 -> 7.72 ms with `uid` and
 7.59 -> 7.30 ms more with `uoff` on its pair cache, the ghosts 1.61 -> 1.39 ms, the list build
-25.1 -> 23.5 ms (docs/performance.md, session 21).
+25.1 -> 23.5 ms.
 """
 
 import numpy as np

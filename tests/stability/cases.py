@@ -4,13 +4,9 @@ test_must_fail.py and test_must_survive.py assert them; `python -m tests.stabili
 them and prints the table of docs/reliability.md (status, reason code, time of failure, wall time).
 Each `t_fail` is the simulated time at which the run was stopped when the case was measured (one Numba
 thread); tests only check it loosely (the code must be caught before `duration`).
-The wave rows' times were measured with the paper's particle creation (`open_creation: clone`, the
-default until session 3); the default now refills the open zones' outer columns, and only the drift
-case pins the old rule (CLONE_CREATION), and the extrapolated inflow pressure of the same time
-(EXTRAPOLATED_PRESSURE; the default takes the theory's since session 4). The CI (non-slow) rows pass
-with the current defaults; the slow rows were re-measured with them in session 5 (paper_stokes_60s_dx0.02
-in session 4; still_water_60s_dx0.02, which no open-boundary change touches, in session 2), and the
-delta = 0 case moved to H = 0.2 m, 20 s, the old one no longer failing (docs/reliability.md).
+The drift case pins the paper's particle creation (CLONE_CREATION) and the open particles' pressure
+extrapolated at the inflow (EXTRAPOLATED_PRESSURE), which the defaults replace (docs/method.md): it measures
+the drain they cause. The other rows run with the current defaults (docs/reliability.md).
 """
 
 from __future__ import annotations
@@ -27,11 +23,11 @@ LITERAL_BLEND = {"numerics.relaxation_steps_per_period": None}
 # the mean-level controller (engine/boundary/level_control.py, on by default since it was added) off:
 # the drift cases measure what the open boundary does without it
 NO_LEVEL_CONTROL = {"numerics.level_control_periods": None}
-# the paper's particle creation (a clone 4 dx0 out per particle entering the tank; the default refills
-# the zone's outer column since session 3): the drift case measures the drain it causes
+# the paper's particle creation (a clone a zone width out per particle entering the tank; the default
+# refills the zone's outer column): the drift case measures the drain it causes
 CLONE_CREATION = {"numerics.open_creation": "clone"}
 # the open particles' pressure extrapolated from the nodes at the inflow too (the default takes the
-# theory's there since session 4): the drift case was measured with it
+# theory's there): the drift case was measured with it
 EXTRAPOLATED_PRESSURE = {"numerics.open_pressure": "extrapolate"}
 
 
@@ -64,9 +60,8 @@ MUST_FAIL = [
                   {"resolution.dx": 0.04, "duration": 20.0, "numerics.delta": 0.0, "wave.height": 0.2},
                   code="density_out_of_band", t_fail=14.496, slow=True,
                   why="delta = 0 with H = 0.2 m (H/L = 0.098, 75 % of Miche's limit) over 20 s: density out of "
-                      "band at the outflow surface (x = 6.02 m) at 14.50 s (session 5); with delta = 0.1 the same "
-                      "wave runs 20 s (steep_wave_delta0.1). Until session 4 the case was H = 0.18 m, 15 s "
-                      "(wall_penetration at 10.95 s); with the theory's inflow pressure that wave runs 30 s "
+                      "band at the outflow surface (x = 6.02 m) at 14.50 s; with delta = 0.1 the same wave runs "
+                      "20 s (steep_wave_delta0.1). H = 0.18 m runs 30 s with the theory's inflow pressure "
                       "(delta0_steep_wave_h0.18_30s)"),
     StabilityCase("open_only_steep_wave", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 8.0, "boundary": "open_only", "wave.height": 0.24,
@@ -79,8 +74,7 @@ MUST_FAIL = [
                    **LITERAL_BLEND, **NO_LEVEL_CONTROL, **CLONE_CREATION, **EXTRAPOLATED_PRESSURE},
                   code="water_level_drift", t_fail=35.6, slow=True,
                   why="open_relaxation with zones L/10 long and the literal per-step blend: the tank drains, "
-                      "the period-mean level falls by 0.5 H (5 cm) at 35.6 s (session 5; 30.5 s before the "
-                      "open-particle pressure fix of session 5)"),
+                      "the period-mean level falls by 0.5 H (5 cm) at 35.6 s"),
 ]
 
 MUST_SURVIVE = [
@@ -88,15 +82,14 @@ MUST_SURVIVE = [
                   {"resolution.dx": 0.04, "duration": 40.0, "tank.relaxation_length": TENTH, **SHORT_TANK},
                   status="completed", slow=True,
                   why="zones L/10 long with the default per-time blend: completed 40 s, level -16.1 mm (bound "
-                      "50 mm; -47.6 mm with the clone rule of session 2), where the literal blend drains"),
+                      "50 mm; -47.6 mm with the clone rule), where the literal blend drains"),
     StabilityCase("cfl_0.6_still_water", "still-water", {"resolution.dx": 0.05, "duration": 3.0, "numerics.cfl": 0.6},
                   status="completed", why="control of the CFL cases: 3 x the default CFL still runs"),
     StabilityCase("fixed_dt_within_bound", "paper-stokes", {"resolution.dx": 0.04, "duration": 1.8, "numerics.dt": 5.5e-4},
                   status="completed", why="control of fixed_dt_fast_flow: dt = 0.254 h/c0 stays within the bound "
                                           "past the time (1.31 s) the other breaks it"),
     StabilityCase("steep_wave_delta0.1", "paper-stokes", {"resolution.dx": 0.04, "duration": 20.0, "wave.height": 0.2},
-                  status="completed", slow=True, why="control of delta0_steep_wave: completes 20 s, drift -11.6 mm "
-                                                      "(session 5)"),
+                  status="completed", slow=True, why="control of delta0_steep_wave: completes 20 s, drift -11.6 mm"),
     StabilityCase("paper_stokes_20s_dx0.04", "paper-stokes", {"resolution.dx": 0.04, "duration": 20.0},
                   status="completed", slow=True, why="control of open_relaxation_tenth_wavelength"),
     StabilityCase("paper_stokes_60s_dx0.02", "paper-stokes", {"resolution.dx": 0.02, "duration": 60.0},
@@ -114,8 +107,8 @@ FOUND = [
     StabilityCase("delta0_steep_wave_h0.18_30s", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 30.0, "numerics.delta": 0.0, "wave.height": 0.18},
                   status="completed", slow=True,
-                  why="the must-fail case of sessions 2-4 (wall_penetration at 10.95 s then): with the theory's "
-                      "pressure at the inflow (session 4) it completes 30 s, drift -7.5 mm (session 5)"),
+                  why="wall_penetration at 10.95 s with the extrapolated inflow pressure; with the theory's "
+                      "pressure at the inflow (the default) it completes 30 s, drift -7.5 mm"),
     StabilityCase("delta0_steep_wave_10s", "paper-stokes",
                   {"resolution.dx": 0.04, "duration": 10.0, "numerics.delta": 0.0, "wave.height": 0.18},
                   status="completed", slow=True,

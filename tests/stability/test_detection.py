@@ -1,4 +1,4 @@
-"""Every reason code of the divergence guard, each triggered on purpose (issue 6, Numerical failure).
+"""Every reason code of the divergence guard, each triggered on purpose.
 
 Given water at rest (dx0 = 0.05 m, a few hundred particles), when one fault is injected into the
 particle state at t = 0.2 s (an observer that writes, the way a bug or a blow-up would), then the run
@@ -177,7 +177,7 @@ def test_an_impact_that_relaxes_is_reported_and_the_run_goes_on():
 
 def test_density_held_out_of_the_band_stops_the_run_after_the_impact_time():
     """The same particle held at 1.25 rho0 every step: caught once the spell outlasts 10 h/c0; with
-    numerics.density_excursion_acoustic = 0 (the rule before session 14) at the first step."""
+    numerics.density_excursion_acoustic = 0 at the first step."""
     def hold(s):
         s.P.rho[_centre(s)] = 1.25 * s.rho0
 

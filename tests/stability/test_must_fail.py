@@ -1,4 +1,4 @@
-"""Cases that must diverge AND be caught with the right reason code (issue 6, stability suite).
+"""Cases that must diverge AND be caught with the right reason code (the stability suite).
 
 Given a setting known to break the method (cases.MUST_FAIL: CFL far too large, a fixed dt that fast flow
 breaks, relaxation zones a tenth of a wavelength long, delta = 0 or no relaxation with a steep wave), when

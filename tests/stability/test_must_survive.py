@@ -1,4 +1,4 @@
-"""Cases that must stay stable (issue 6, stability suite): status `completed`, no reason code, bounds kept.
+"""Cases that must stay stable (the stability suite): status `completed`, no reason code, bounds kept.
 
 The 60 s runs at dx0 = 0.02 m are marked slow (hours on a shared core); `python -m tests.stability.table
 paper_stokes_60s_dx0.02` runs one and prints its row for docs/reliability.md.
