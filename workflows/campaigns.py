@@ -47,6 +47,11 @@ DIM_NAMES = {"resolution.dx": "dx", "boundary": "method", "dx": "dx", "method": 
 UNITS = {"dx": "m", "h": "m", "c0": "m s-1", "nu": "m2 s-1", "t_end": "s", "dt_mean": "s",
          "particle_steps_per_s": "s-1", "mae_a": "1", "mae_p": "1", "mass_change_rel": "1",
          "reflection_coefficient": "1"}
+LONG_NAMES = {"mae_a": "amplitude error MAE_a at the first gauge", "mae_p": "phase error MAE_p at the first gauge",
+              "reflection_coefficient": "reflection coefficient K_r", "status": "run status",
+              "reason": "why the run stopped or failed", "key": "store key of the run",
+              "outcome": "outcome class of the run (stability map)",
+              "height_decay_per_wavelength": "incident wave height lost per wavelength (fraction)"}
 SKIP_METRICS = {"versions", "started_at", "case", "status", "reason", "reason_code"}
 
 
@@ -489,7 +494,7 @@ def campaign_dataset(campaign: CampaignSpec, rows: list[dict]) -> xr.Dataset:
         arr = np.full(shape, np.nan)
         for r, f in zip(rows, flat):
             arr[index(r["label"])] = f.get(m, np.nan)
-        attrs = {"units": _units(m)} if _units(m) else {}
+        attrs = {"long_name": LONG_NAMES.get(m, m.replace("_", " ")), **({"units": _units(m)} if _units(m) else {})}
         data_vars[m] = (names, arr, attrs)
     for m in gauge_metric_names:
         arr = np.full(shape + (len(gauges),), np.nan)
@@ -506,7 +511,7 @@ def campaign_dataset(campaign: CampaignSpec, rows: list[dict]) -> xr.Dataset:
         arr = np.full(shape, "", dtype=object)
         for r in rows:
             arr[index(r["label"])] = str(getter(r))
-        data_vars[var] = (names, arr)
+        data_vars[var] = (names, arr, {"long_name": LONG_NAMES[var]})
     coords = {}
     for (key, values), name in zip(dims, names):
         attrs = {"dotted_key": {"dx": "resolution.dx", "method": "boundary"}.get(key, key)}
@@ -515,11 +520,13 @@ def campaign_dataset(campaign: CampaignSpec, rows: list[dict]) -> xr.Dataset:
         coords[name] = (name, _coord(values), attrs)
     if gauges:
         coords["gauge"] = ("gauge", np.array(gauges, dtype=object), {"long_name": "wave gauge name"})
+    created = _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
     ds = xr.Dataset(data_vars, coords=coords, attrs={
+        "Conventions": "CF-1.8",
         "title": f"wavetank campaign {campaign.name} ({campaign.kind})",
         "campaign": json.dumps(campaign.model_dump(mode="json")),
-        "kind": campaign.kind, "engine_version": engine.__version__,
-        "created": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
+        "kind": campaign.kind, "engine_version": engine.__version__, "created": created,
+        "history": f"{created} wavetank {engine.__version__}: campaign {campaign.name} from {len(rows)} runs",
     })
     return ds
 

@@ -25,7 +25,7 @@ def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso:
         series["fluid_mass"] = ("time", np.asarray(mass, dtype=np.float64).reshape(len(times)), {
             "units": "kg m-1", "long_name": "fluid mass in the tank (0 <= x <= length) per unit width"})
     if particles is not None:
-        series["particles"] = ("time", np.asarray(particles, dtype=np.int64).reshape(len(times)), {
+        series["particles"] = ("time", np.asarray(particles, dtype=np.int32).reshape(len(times)), {
             "units": "1",
             "long_name": "particles in the simulation (wall ghosts and open particles included, as summary.json counts them)"})
     ds = xr.Dataset(
@@ -56,6 +56,7 @@ def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso:
             "Conventions": "CF-1.8", "featureType": "timeSeries", "title": f"wavetank gauges: {spec.name}",
             "source": "wavetank delta-SPH numerical wave tank", "case": json.dumps(spec.model_dump(mode="json")),
             "versions": json.dumps(versions),
+            "history": f"{run_start_iso} wavetank {versions.get('wavetank', '')}: run of case {spec.name}".strip(),
         },
     )
     return ds
@@ -77,11 +78,14 @@ def write_atomic_bytes(path: Path, data: bytes) -> None:
 
 
 def write_netcdf_atomic(ds: xr.Dataset, path: Path) -> None:
+    """ds to path in one step (a temporary file renamed over it). Coordinates get no _FillValue (CF 2.5.1:
+    a coordinate has no missing values)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
+    encoding = {name: {"_FillValue": None} for name, c in ds.coords.items() if c.dtype.kind in "fc"}
     try:
-        ds.to_netcdf(tmp, engine="netcdf4")
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
