@@ -202,6 +202,19 @@ def test_gci_per_gauge_on_synthetic_summaries():
     assert convergence.gci_per_gauge([{"dx": 0.1, "status": "completed", "summary": {}}])["gauges"] == {}
 
 
+def test_campaign_nc_carries_the_gci_per_gauge(tmp_path):
+    rows = _synthetic_rows({"G1": lambda dx: 0.1 - 2.0 * dx ** 2, "G2": lambda dx: 0.09 + 0.5 * dx})
+    campaign = study_campaign("paper-stokes", [0.04, 0.02, 0.01])
+    for r, (_, spec) in zip(rows, expand(campaign)):
+        r.update(spec=spec, key="k", method=spec.boundary, reason=None)
+    write_outputs(campaign, rows, tmp_path)
+    with xr.open_dataset(tmp_path / "campaign.nc") as ds:
+        assert ds["gci_order"].sel(gauge="G1") == pytest.approx(2.0, rel=1e-9)
+        assert ds["gci_order"].sel(gauge="G2") == pytest.approx(1.0, rel=1e-9)
+        assert ds["gci_extrapolated_wave_height"].sel(gauge="G1") == pytest.approx(0.1, rel=1e-9)
+        assert ds["gci_fine"].attrs["units"] == "1" and float(ds["gci_fine"].sel(gauge="G1")) > 0
+
+
 def test_outcome_classes_and_pareto_front():
     def row(status="completed", **s):
         return {"status": status, "summary": {"status": status, **s}}

@@ -531,6 +531,25 @@ def campaign_dataset(campaign: CampaignSpec, rows: list[dict]) -> xr.Dataset:
     return ds
 
 
+GCI_VARIABLES = {"order": ("gci_order", "observed order of convergence of the wave height", "1"),
+                 "f_extrapolated": ("gci_extrapolated_wave_height", "Richardson-extrapolated wave height", "m"),
+                 "gci_fine": ("gci_fine", "grid convergence index of the finest grid (F_s = 1.25)", "1"),
+                 "gci_coarse": ("gci_coarse", "grid convergence index of the next grid (F_s = 1.25)", "1")}
+
+
+def with_convergence(ds: xr.Dataset, analysis: dict) -> xr.Dataset:
+    """The GCI analysis of the wave height per gauge (a resolution study) as variables over `gauge`: observed
+    order, extrapolated value, fine and coarse GCI (NaN where the gauge's series does not converge)."""
+    gauges = ((analysis.get("gci") or {}).get("gauges")) or {}
+    if not gauges or "gauge" not in ds.coords:
+        return ds
+    names = [str(g) for g in ds["gauge"].values]
+    for key, (var, long_name, units) in GCI_VARIABLES.items():
+        vals = np.array([convergence.number((gauges.get(n) or {}).get(key)) for n in names], dtype=np.float64)
+        ds[var] = ("gauge", vals, {"long_name": long_name, "units": units})
+    return ds
+
+
 def _analysis(campaign: CampaignSpec, rows: list[dict]) -> dict:
     several_dx = len(campaign.dx_values() or []) > 1
     if campaign.kind == "resolution" or (campaign.kind == "methods" and several_dx):
@@ -569,7 +588,8 @@ def write_outputs(campaign: CampaignSpec, rows: list[dict], out_dir: str | Path,
     except OSError as e:
         raise OSError(e.errno, f"cannot write campaign outputs to {out}: {e.strerror}", str(out)) from e
     files: dict[str, Path] = {}
-    ds = campaign_dataset(campaign, rows)
+    analysis = _analysis(campaign, rows)
+    ds = with_convergence(campaign_dataset(campaign, rows), analysis)
     write_netcdf_atomic(ds, out / "campaign.nc")
     files["campaign.nc"] = out / "campaign.nc"
     write_atomic_bytes(out / "campaign.json", (json.dumps(campaign.model_dump(mode="json"), indent=2) + "\n").encode())
@@ -580,7 +600,6 @@ def write_outputs(campaign: CampaignSpec, rows: list[dict], out_dir: str | Path,
         images[name], captions[name] = data["svg"], caption
         fig_files[name] = {"png": f"{name}.png", "svg": f"{name}.svg"}
         files[f"{name}.png"], files[f"{name}.svg"] = out / f"{name}.png", out / f"{name}.svg"
-    analysis = _analysis(campaign, rows)
     data = report.report_data(
         f"wavetank campaign: {campaign.name}", campaign.model_dump(mode="json"), rows, analysis, fig_files,
         campaign.thresholds.model_dump(),
