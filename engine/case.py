@@ -26,7 +26,7 @@ from pydantic import (
 )
 
 from engine.kernels.smoothing import KERNEL_IDS, support_radius
-from engine.waves.stokes import G, check_wave, wavenumber
+from engine.waves.stokes import G, check_wave, group_velocity, wavenumber
 from engine.waves.theory import resolve_theory
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$"
@@ -309,9 +309,40 @@ class CaseSpec(_Strict):
         return self
 
 
+MIN_ANALYSED_PERIODS = 2  # the analysis needs this many wave periods in a gauge's window for a result
+WARN_ANALYSED_PERIODS = 4  # fewer than this many in the window is warned at submission
+
+
+def analysis_start(spec: CaseSpec, x_gauge: float) -> float:
+    """When a gauge's analysis window opens (s): after the ramp, the travel from the open boundary (x = 0,
+    where R1 imposes the theory fully) at the group velocity, and one more period."""
+    T = spec.wave.period
+    return spec.wave.ramp_periods * T + max(x_gauge, 0.0) / group_velocity(T, spec.water_depth) + T
+
+
+def window_warning(spec: CaseSpec) -> str | None:
+    """A wave case whose duration leaves fewer than WARN_ANALYSED_PERIODS periods in the analysis window of
+    its farthest gauge: the warning names the shortest duration that gives a result at every gauge."""
+    if spec.scene == "still_water" or not spec.gauges or spec.analysis.window is not None:
+        return None
+    T = spec.wave.period
+    x_far = max(g.x for g in spec.gauges)
+    t0 = analysis_start(spec, x_far)
+    periods = (spec.duration - t0) / T
+    if periods >= WARN_ANALYSED_PERIODS:
+        return None
+    far = max(spec.gauges, key=lambda g: g.x).name
+    return (f"duration: {spec.duration:g} s leaves {max(periods, 0.0):.1f} wave periods in the analysis window of "
+            f"gauge '{far}' (it opens at {t0:.2f} s); {t0 + MIN_ANALYSED_PERIODS * T:.2f} s is the shortest "
+            f"duration that gives a result there, {t0 + WARN_ANALYSED_PERIODS * T:.2f} s gives "
+            f"{WARN_ANALYSED_PERIODS} periods")
+
+
 def case_warnings(spec: CaseSpec) -> list[str]:
     """Accepted but doubtful settings, recorded in summary.json."""
     out = []
+    if (short := window_warning(spec)) is not None:
+        out.append(short)
     if spec.scene != "still_water":
         ratio = spec.wave.height / spec.resolution.dx
         if ratio < GOOD_HEIGHT_OVER_DX:

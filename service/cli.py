@@ -49,8 +49,11 @@ def cmd_run(args) -> int:
     except SpecError as e:
         print(f"wavetank: invalid case: {e}", file=sys.stderr)
         return EXIT_INVALID
+    from engine.case import case_warnings
     from workflows.runner import run_case
 
+    for warning in case_warnings(spec):
+        print(f"wavetank: warning: {warning}", file=sys.stderr)
     out = Path(args.out or Path("runs") / spec.name)
     bar, update = _progress_bar(spec.duration)
     try:

@@ -93,10 +93,20 @@ def cmd_study(args) -> int:
 
     try:
         campaign = study_campaign(args.case, args.dx, parse_sets(args.set), name=args.name)
-        expand(campaign)
+        runs = expand(campaign)
     except SpecError as e:
         return _fail(f"invalid study: {e}")
+    _warn_short(runs)
     return _execute(campaign, args)
+
+
+def _warn_short(runs) -> None:
+    """The runs whose duration leaves too short an analysis window, one line each on stderr."""
+    from engine.case import window_warning
+
+    for label, spec in runs:
+        if (w := window_warning(spec)) is not None:
+            print(f"wavetank: warning: run {', '.join(f'{k}={v}' for k, v in label.items())}: {w}", file=sys.stderr)
 
 
 def cmd_campaign(args) -> int:
@@ -105,9 +115,10 @@ def cmd_campaign(args) -> int:
 
     try:
         campaign = load_campaign(args.file)
-        expand(campaign)
+        runs = expand(campaign)
     except SpecError as e:
         return _fail(f"invalid campaign: {e}")
+    _warn_short(runs)
     return _execute(campaign, args)
 
 

@@ -11,8 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from engine.case import CaseSpec, layout
-from engine.waves.stokes import group_velocity
+from engine.case import CaseSpec, analysis_start, layout
 from engine.waves.theory import choose_theory, wave_eta_series, wave_tuple
 from validation import metrics
 from validation.beach import reflected_arrival
@@ -44,12 +43,8 @@ def analysis_window(spec: CaseSpec, x_gauge: float | None = None) -> tuple[float
         return spec.analysis.window
     if spec.scene == "still_water":
         return (min(1.0, 0.5 * spec.duration), spec.duration)
-    lay = layout(spec)
-    T = spec.wave.period
-    xg = x_gauge if x_gauge is not None else lay.fluid_x1
-    travel = max(xg, 0.0) / group_velocity(T, spec.water_depth)
-    t0 = spec.wave.ramp_periods * T + travel + T
-    return (min(t0, spec.duration), spec.duration)
+    xg = x_gauge if x_gauge is not None else layout(spec).fluid_x1
+    return (min(analysis_start(spec, xg), spec.duration), spec.duration)
 
 
 def _tail_window(spec: CaseSpec, t_end: float) -> tuple[float, float]:
