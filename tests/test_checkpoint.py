@@ -465,16 +465,16 @@ def test_a_completed_run_that_kept_its_end_state_goes_on_to_a_longer_duration(tm
 def test_an_end_state_that_cannot_be_written_loses_none_of_the_run(tmp_path, monkeypatch, capsys):
     """When final.npz cannot be written (here a full disk, simulated), the completed run's files are written all
     the same, the summary says why the end state is missing, the last periodic checkpoint is kept (so the run can
-    still be lengthened from it), and run_long exits 1 with one line on stderr."""
-    from validation import run_long
+    still be lengthened from it), and `wavetank run` exits 1 with one line on stderr."""
+    from service.cli import main as cli_main
 
     def full_disk(sim, directory):
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(checkpoints, "write_final", full_disk)
     out = tmp_path / "run"
-    rc = run_long.main(["still-water", "--set", "resolution.dx=0.05", "--set", "duration=0.6", "--out", str(out),
-                        "--checkpoint-every", "0.2", "--keep-final"])
+    rc = cli_main(["run", "still-water", "--set", "resolution.dx=0.05", "--set", "duration=0.6", "--out", str(out),
+                   "--checkpoint-every", "0.2", "--keep-final", "--progress", "1000"])
     assert rc == 1
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert len(err) == 1 and "--keep-final" in err[0] and "No space left" in err[0], err
@@ -489,9 +489,9 @@ def test_an_end_state_that_cannot_be_written_loses_none_of_the_run(tmp_path, mon
     assert not checkpoints.final_path(out).exists()
 
 
-def test_run_long_refuses_a_restart_that_does_not_fit_with_exit_2(tmp_path):
+def test_run_refuses_a_restart_that_does_not_fit_with_exit_2(tmp_path):
     env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run([sys.executable, "-m", "validation.run_long", "still-water", "--set", "resolution.dx=0.05",
+    proc = subprocess.run([sys.executable, "-m", "service.cli", "run", "still-water", "--set", "resolution.dx=0.05",
                            "--out", str(tmp_path / "o"), "--restart-from", str(tmp_path / "missing.npz")],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
@@ -538,16 +538,17 @@ def test_density_excursions_travel_in_the_checkpoint(tmp_path):
     assert fresh.density_excursion_report()["open"]["rho_max"] == 1.21
 
 
-def test_run_long_progress_lines_give_the_pace_and_the_time_left(monkeypatch):
-    """--progress S: one line per S seconds of wall time, with the pace measured since the last line."""
+def test_run_progress_lines_give_the_pace_and_the_time_left(monkeypatch):
+    """wavetank run --progress S: one line per S seconds of wall time, with the pace measured since the last line."""
     import io
+    import time
 
-    from validation import run_long
+    from service.cli import progress_lines
 
     clock = iter([0.0, 5.0, 10.0, 20.0])
-    monkeypatch.setattr(run_long.time, "perf_counter", lambda: next(clock))
+    monkeypatch.setattr(time, "perf_counter", lambda: next(clock))
     buf = io.StringIO()
-    report = run_long.progress_printer(10.0, file=buf)
+    report = progress_lines(10.0, file=buf)
     info = dict(duration=40.0, particles=50_000)
     report({**info, "t": 1.0, "steps": 100})    # wall 0: the reference
     report({**info, "t": 1.5, "steps": 150})    # wall 5: too soon

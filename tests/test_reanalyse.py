@@ -8,8 +8,9 @@ import xarray as xr
 import yaml
 
 from engine.cases import builtin_spec
+from service.cli import main as cli_main
 from validation.analysis import analysis_window, reference_series
-from validation.reanalyse import main, reanalyse
+from validation.reanalyse import reanalyse
 
 
 def _write_run(d, spec, eta, summary=None):
@@ -45,7 +46,7 @@ def test_the_window_counts_the_travel_from_the_open_boundary():
 
 
 def test_a_directory_without_the_files_is_exit_2(tmp_path, capsys):
-    assert main([str(tmp_path)]) == 2
+    assert cli_main(["reanalyse", str(tmp_path)]) == 2
     assert "lacks case.yaml or gauges.nc" in capsys.readouterr().err
 
 
@@ -53,7 +54,7 @@ def test_update_writes_the_new_metrics_and_keeps_the_old(tmp_path):
     spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 12.0})
     ref = reference_series(spec, np.arange(601) * 0.02)
     _write_run(tmp_path / "run", spec, ref + 0.001, {"mae_a": 0.5, "status": "completed"})
-    assert main([str(tmp_path / "run"), "--update"]) == 0
+    assert cli_main(["reanalyse", str(tmp_path / "run"), "--update"]) == 0
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["mae_a"] == pytest.approx(0.02, rel=1e-3) and s["reanalysed"]["previous"]["mae_a"] == 0.5
     assert s["status"] == "completed"

@@ -9,7 +9,7 @@ import yaml
 
 from engine.cases import builtin_spec
 from validation.analysis import reference_series
-from validation.runinfo import main
+from service.cli import main as cli_main
 
 
 def _spec():
@@ -28,7 +28,7 @@ def test_a_finished_run_is_read_from_gauges_nc(tmp_path, capsys):
     d.mkdir()
     (d / "case.yaml").write_text(yaml.safe_dump(spec.model_dump(mode="json")))
     xr.Dataset({"eta": (("time", "gauge"), eta)}, coords={"time": t, "gauge": ["centre"]}).to_netcdf(d / "gauges.nc")
-    assert main([str(d)]) == 0
+    assert cli_main(["info", str(d)]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["source"] == "gauges.nc"
     assert info["mae_a_pct"] == pytest.approx(2.0, rel=1e-3)
@@ -46,7 +46,7 @@ def test_a_running_run_is_read_from_its_checkpoint_up_to_its_time(tmp_path, caps
     np.savez(d / "checkpoint.npz", case=np.array(spec.model_dump_json()), t=12.0, steps=1000, n=3000,
              n_sum=3.0e6, wall_time_s=10.0, numba_threads=1, **{"samples.t": t, "samples.eta": eta,
                                                                 "samples.mass": np.full(t.size, 5.0)})
-    assert main([str(d)]) == 0
+    assert cli_main(["info", str(d)]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["t"] == 12.0 and info["particle_steps_per_s"] == pytest.approx(3.0e5)
     assert info["mae_a_pct"] == pytest.approx(1.0, rel=1e-3)
@@ -59,13 +59,13 @@ def test_a_running_run_is_read_from_its_checkpoint_up_to_its_time(tmp_path, caps
     np.savez(d / "checkpoint.npz", case=np.array(spec.model_dump_json()), t=12.0, steps=1000, n=3000,
              n_sum=3.0e6, wall_time_s=10.0, numba_threads=1, restarts=np.array(json.dumps(restarts)),
              particles_lost=2, **{"samples.t": t, "samples.eta": eta, "samples.mass": np.full(t.size, 5.0)})
-    assert main([str(d)]) == 0
+    assert cli_main(["info", str(d)]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["restarts"] == restarts and info["particles_lost"] == 2
 
 
 def test_a_directory_without_run_files_is_exit_2(tmp_path, capsys):
-    assert main([str(tmp_path)]) == 2
+    assert cli_main(["info", str(tmp_path)]) == 2
     assert "neither case.yaml" in capsys.readouterr().err
 
 
@@ -89,7 +89,7 @@ def test_a_beach_checkpoint_says_where_the_mass_moved(tmp_path, capsys):
              n_sum=1.0e5, wall_time_s=1.0, numba_threads=1, **{"samples.t": t, "samples.eta": np.zeros((t.size, 2)),
                                                                "samples.mass": np.full(t.size, 5.0), "p.x": x,
                                                                "p.m": sc.m, "p.kind": sc.kind})
-    assert main([str(d)]) == 0
+    assert cli_main(["info", str(d)]) == 0
     ch = json.loads(capsys.readouterr().out)["mass_regions"]["change"]
     moved = float(sc.m[idx].sum())
     assert ch["flat"]["mass_change_kg_per_m"] == pytest.approx(-moved)

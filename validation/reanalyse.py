@@ -1,6 +1,6 @@
 """Recompute the metrics of finished runs from their files, with the analysis rules of this version.
 
-    python -m validation.reanalyse ps04 var/store/runs/222a065d788d1304 ...
+    wavetank reanalyse ps04 var/store/runs/222a065d788d1304 ... [--update]
 
 Each directory needs case.yaml (the resolved case) and gauges.nc (time, eta); its summary.json,
 when present, gives the figures the run was stored with, printed beside the new ones. Nothing is
@@ -13,10 +13,8 @@ recomputed from its runup.csv (validation.beach.runup_keys). Used when an analys
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import sys
 import tempfile
 from pathlib import Path
 
@@ -86,41 +84,3 @@ def update_summary(run_dir: Path, result: dict) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-
-
-def _pct(v) -> str:
-    return "–" if v is None else f"{100 * v:.2f} %"
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("runs", nargs="+", type=Path, help="run directories (case.yaml + gauges.nc)")
-    ap.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    ap.add_argument("--update", action="store_true",
-                    help="also write the new metrics into each summary.json (the old ones kept under "
-                         "'reanalysed.previous'), before the run goes into a store")
-    args = ap.parse_args(argv)
-    out = []
-    for d in args.runs:
-        if not (d / "case.yaml").exists() or not (d / "gauges.nc").exists():
-            print(f"error: {d} lacks case.yaml or gauges.nc", file=sys.stderr)
-            return 2
-        out.append({"run": str(d), **reanalyse(d)})
-        if args.update and (d / "summary.json").exists():
-            update_summary(d, out[-1])
-    if args.json:
-        print(json.dumps(out, indent=1))
-        return 0
-    print("| run | dx0 (m) | t end (s) | window now (s) | MAE_a stored → now | MAE_p stored → now | K_r stored → now | extrema |")
-    print("|---|---|---|---|---|---|---|---|")
-    for r in out:
-        s, n = r["stored"], r["now"]
-        w = "–" if r["window"] is None else f"{r['window'][0]:.2f}–{r['window'][1]:.2f}"
-        print(f"| {r['run']} | {r['dx']:g} | {r['t_end']:.2f} | {w} | {_pct(s['mae_a'])} → {_pct(n['mae_a'])} | "
-              f"{_pct(s['mae_p'])} → {_pct(n['mae_p'])} | {_pct(s['reflection_coefficient'])} → "
-              f"{_pct(n['reflection_coefficient'])} | {s['n_extrema']} → {n['n_extrema']} |")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,10 +1,9 @@
 """What a run has shown so far: its metrics from its files, finished or not, with crests and troughs apart.
 
-    python -m validation.runinfo p01 [beach02 ...] [--checkpoint]
+    wavetank info p01 [beach02 ...] [--checkpoint]
 
 For a finished run (case.yaml and gauges.nc in the directory) the gauges are read from gauges.nc; for
-one still running or stopped (only OUT/checkpoint.npz of validation.run_long or `wavetank run
---checkpoint-every`), from the samples the checkpoint holds, so the figures are those of the run up to
+one still running or stopped (only OUT/checkpoint.npz of `wavetank run --checkpoint-every`), from the samples the checkpoint holds, so the figures are those of the run up to
 its checkpoint's time (the analysis window is cut there, as for a run that stopped early). `--checkpoint`
 reads the checkpoint even where gauges.nc exists.
 
@@ -19,9 +18,7 @@ the change of the mean level over each; validation.beach.mass_by_region). Nothin
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +27,6 @@ from engine.case import CaseSpec
 from validation import metrics
 from validation.analysis import analyse, gauge_window, reference_series
 from validation.reanalyse import read_run
-from validation.report import jsonable
 
 CHECKPOINT = "checkpoint.npz"
 RECORD_PREFIX = "record.beach."
@@ -163,24 +159,3 @@ BEACH_KEYS = ("runup_m", "runup_ratio", "runup_raw_m", "runup_periods", "runup_w
               "mean_level_G1_m", "setdown_G1_m", "wave_height_G2_m", "mean_level_G2_m", "setdown_G2_m",
               "water_level_drift_net_m", "reflection_coefficient", "incident_height_m", "incident_height_ratio",
               "reflection_factor_G1", "wave_height_G1_incident_m", "wave_height_G1_incident_ratio")
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("runs", nargs="+", type=Path)
-    ap.add_argument("--checkpoint", action="store_true", help="read the checkpoint even where gauges.nc exists")
-    args = ap.parse_args(argv)
-    rc = 0
-    for d in args.runs:
-        try:
-            info = summarise(load_run(d, prefer_checkpoint=args.checkpoint))
-        except (FileNotFoundError, ValueError, KeyError) as e:
-            print(f"error: {d}: {e}", file=sys.stderr)
-            rc = 2
-            continue
-        print(json.dumps(jsonable({"run": str(d), **info})))
-    return rc
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
