@@ -208,7 +208,7 @@ def register(sub) -> None:
     p.add_argument("--store", metavar="DIR", help="run store (default $WAVETANK_DATA/store)")
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
     p.set_defaults(func=cmd_plan)
-    a = sub.add_parser("adopt", help="put runs made outside the store (run --out, validation.run_long) into it")
+    a = sub.add_parser("adopt", help="put runs made outside the store (wavetank run --out) into it")
     a.add_argument("dirs", nargs="+", metavar="DIR", help="run directories: case.yaml, gauges.nc, summary.json")
     a.add_argument("--store", metavar="DIR", help="run store (default $WAVETANK_DATA/store)")
     a.set_defaults(func=cmd_adopt)

@@ -1,7 +1,7 @@
 """The open relaxation boundary on a coarse, short paper-stokes run (CI-sized).
 
 Tolerances are for dx0 = 0.04 m (H/dx0 = 2.5, the coarsest level of a study): the
-full-resolution figures are in docs/validation.md.
+full-resolution figures are in docs/results.md.
 """
 
 import math

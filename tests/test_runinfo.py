@@ -1,4 +1,4 @@
-"""validation.runinfo: the figures of a run so far, from its gauges.nc or its checkpoint."""
+"""wavetank info (validation.runinfo): the figures of a run so far, from its gauges.nc or its checkpoint."""
 
 import json
 

@@ -35,10 +35,10 @@ def analysis_window(spec: CaseSpec, x_gauge: float | None = None) -> tuple[float
     """[t0, t1]: after the ramp, the travel time at the group velocity from the open boundary
     (x = 0, where R1 imposes the theory fully), plus one period.
 
-    The travel counted from R1's fluid-side edge (the rule until session 4) let the wave's front into
-    the window: on paper-stokes (gauge 3.015 m, 10 s) the extrema at 4.8-6.0 s were 6-10 % of H/2 off
-    against 1-3 % after 6.5 s, at dx0 = 0.04, 0.02 and 0.01 m alike (docs/validation.md): the
-    relaxation zone is weakest at its fluid-side edge, so the developed wave starts out at x = 0."""
+    Counted from R1's fluid-side edge instead, the window takes in the wave's front: on paper-stokes
+    (gauge 3.015 m, 10 s) the extrema at 4.8-6.0 s were 6-10 % of H/2 off against 1-3 % after 6.5 s, at
+    dx0 = 0.04, 0.02 and 0.01 m alike (docs/method.md): the relaxation zone is weakest at its fluid-side
+    edge, so the developed wave starts out at x = 0."""
     if spec.analysis.window is not None:
         return spec.analysis.window
     if spec.scene == "still_water":

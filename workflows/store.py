@@ -378,7 +378,7 @@ class Store:
                 if (self.run_dir(key) / name).is_file()}
 
     def adopt(self, run_dir: str | Path) -> tuple[str, bool]:
-        """Store a run computed outside the store (`wavetank run --out DIR`, `validation.run_long`)
+        """Store a run computed outside the store (`wavetank run --out DIR`, with or without `--checkpoint-every`)
         under its case's key: (key, False when that key was already here).
 
         The directory must hold case.yaml (the resolved case), gauges.nc and summary.json; the case

@@ -5,7 +5,7 @@ inflow passes into the tank (open -> fluid minus fluid -> open at x = 0) must eq
 outflow takes out (at x = length; none on a beach, whose tank is closed at the far end). The refill
 (engine/boundary/tank.py) fills a site of the outer column when no particle lies within a block
 radius r_b of it, and the density of the refilled columns follows 1/r_b. Measured at dx0 = 0.01 m
-(paper-stokes, per period, resumed at 4 s, docs/validation.md): r_b = 0.9 dx0 passed 100 in and 84
+(paper-stokes, per period, resumed at 4 s, docs/method.md): r_b = 0.9 dx0 passed 100 in and 84
 out, 0.95 dx0 86 / 86, 1.0 dx0 74 / 91; at 0.02 m 0.9 dx0 balances (22.7 / 23.0) and 0.95 dx0
 drains (20 / 23). No one radius fits every dx0, so this controller sets it: at the end of each wave
 period (from the end of the start-up ramp) it moves r_b by

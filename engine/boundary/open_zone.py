@@ -137,7 +137,7 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
     mode 0: Orlanski's radiation condition (method.md section 4) on the deviation from the incident
             wave, with the boundary's outward normal (_radiated_deviation);
     mode 1: first-order extrapolation from the node, P = P_node + grad P_node . (r - r_node)
-            (Tafuni et al. 2018): it was stable where mode 0 drifted (docs/validation.md);
+            (Tafuni et al. 2018);
     mode 2: Orlanski for a particle that moves with (u, w): dP/dt = -(C_w - u) dP/dx + w dP/dz;
     mode 3: the theory's pressure (engine.waves.theory.wave_pressure) at the particle;
     mode 4: the theory's at the inflow (x < x_mid), mode 1 at the outflow: the default (`theory_inflow`);

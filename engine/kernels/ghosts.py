@@ -114,7 +114,7 @@ def _update_ghost(g, xg, zg, xm, zm, nxg, nzg, mnbr, mnnb, x, z, u, w, rho, p, m
         # point inside the cloud a linear fit stays in range by itself; outside it (a thin film on a
         # slope, the mirror above the water) the linear fit extrapolates, and one compressed
         # particle's pressure made ghosts of -230 kPa that pulled the film into the slope
-        # (paper-beach at dx0 = 0.04 m, t = 5.29 s; docs/beach.md)
+        # (paper-beach at dx0 = 0.04 m, t = 5.29 s; docs/method.md)
         pm = min(max(pm, plo), phi)
         um = min(max(um, ulo), uhi)
         wm = min(max(wm, wlo), whi)

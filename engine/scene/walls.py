@@ -102,7 +102,7 @@ def hold_off_walls(first, n, x, z, u, w, kind, fluid_kind, seg, seg_n, d_min):
 
     The ghost layer's repulsion comes from the mirror point's fields; in a film thinner than a ghost's
     depth (the backwash on a beach) the mirror point is dry, the ghost holds nothing and a particle can
-    pass through the slope (paper-beach diverged so at its first backwash, docs/beach.md)."""
+    pass through the slope (paper-beach diverged so at its first backwash, docs/method.md)."""
     moved = 0
     for i in range(first, n):
         if kind[i] != fluid_kind:

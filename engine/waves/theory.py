@@ -164,7 +164,7 @@ def wave_u(x, z, t, height, period, depth, k, order, t_ramp, coeffs):
 def wave_u_factors(t, depth, k, order, t_ramp):
     """(r, den1, q): what wave_u needs besides the point, for loops over many points at one time t: the
     ramp at t and, for Airy and Stokes, the depth factors (engine.waves.stokes.u_depth_factors). Taking
-    them out of a zone's loop halved its cost (docs/performance.md, session 15)."""
+    them out of a zone's loop halved its cost (measured on the relaxation zones)."""
     r = ramp(t, t_ramp)
     if order == STREAM:
         return r, 1.0, 0.0
