@@ -208,7 +208,7 @@ def _points(campaign: CampaignSpec) -> list[tuple[dict, dict]]:
         return [({"method": m, "dx": dx}, {"boundary": m, "resolution.dx": dx})
                 for m in campaign.methods for dx in dxs]
     if campaign.kind == "waves":
-        return [({"wave": name}, dict(over)) for name, over in campaign.waves.items()]
+        return [({"wave": name}, {"name": name, **over}) for name, over in campaign.waves.items()]
     keys = list(campaign.grid)
     return [(dict(zip(keys, combo)), dict(zip(keys, combo)))
             for combo in itertools.product(*(campaign.grid[k] for k in keys))]
