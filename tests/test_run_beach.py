@@ -1,8 +1,8 @@
-"""validation.run_beach's checks and report on a summary (no run)."""
+"""workflows.beach_run's checks and report on a summary (no run)."""
 
 from engine.cases import builtin_spec
 from validation.beach import still_water_companion
-from validation.run_beach import beach_spec, checks, main, report
+from workflows.beach_run import beach_spec, checks, main, report
 
 
 def test_checks_judge_the_drift_with_and_without_the_setdown():

@@ -159,7 +159,7 @@ class WaveBoundary:
         The paper's rule (`open_creation: clone`, _create) puts a new particle 4 dx0 out for each one
         that enters the tank; in an oscillating flow most clones are carried back out and deleted,
         and the zone empties: moving particles with the theory's (u, w) alone
-        (validation/open_zone_kinematics.py, paper-stokes, 12 periods, dx0 = 0.02 m) the inflow zone
+        (paper-stokes, 12 periods, dx0 = 0.02 m) the inflow zone
         ended 39 % full and passed 8.6 particles per period into the tank against 22.8 through a zone
         too wide to empty; filling the outer sites kept it 104 % full and passed 23.2 (docs/method.md).
         A site is free when no particle lies within 0.9 dx0 of it. The new particles lie 3.5 dx0

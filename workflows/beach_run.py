@@ -1,9 +1,9 @@
 """Validation run of regular-wave run-up on the 1:6 beach (paper-beach).
 
-    python -m validation.run_beach --dx 0.02 --out beach-0.02      # 20 periods
-    python -m validation.run_beach --dx 0.01 --out beach-0.01
-    python -m validation.run_beach --coarse --out beach-coarse     # CI-sized
-    python -m validation.run_beach --dx 0.02 --set numerics.dt=null      # the CFL step, not 1e-4 s
+    python -m workflows.beach_run --dx 0.02 --out beach-0.02      # 20 periods
+    python -m workflows.beach_run --dx 0.01 --out beach-0.01
+    python -m workflows.beach_run --coarse --out beach-coarse     # CI-sized
+    python -m workflows.beach_run --dx 0.02 --set numerics.dt=null      # the CFL step, not 1e-4 s
 
 It drives the product the way a user does -- `wavetank run <case> --snapshots`
 (python -m service.cli) in a subprocess -- once for paper-beach at the given
@@ -141,7 +141,7 @@ def report(r: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m validation.run_beach", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m workflows.beach_run", description=__doc__.split("\n")[0])
     ap.add_argument("--dx", type=float, default=None, help="particle spacing dx0 in m (default 0.02; coarse 0.04)")
     ap.add_argument("--periods", type=float, default=None, help="run length in wave periods (default 20)")
     ap.add_argument("--out", default=None, help="output directory (default runs/beach-<dx>)")
