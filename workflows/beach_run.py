@@ -59,7 +59,7 @@ def run_cli(case_file: Path, out: Path, snapshots: bool = True) -> dict:
     proc = subprocess.run(cmd)
     summary_path = out / "summary.json"
     if not summary_path.is_file():
-        raise SystemExit(f"run_beach: `wavetank run` exited {proc.returncode} without {summary_path}")
+        raise SystemExit(f"beach_run: `wavetank run` exited {proc.returncode} without {summary_path}")
     return json.loads(summary_path.read_text())
 
 
@@ -160,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
             raise SpecError("--set resolution.dx / duration: use --dx and --periods")
         spec = beach_spec(dx, args.periods, args.coarse, sets)
     except ValueError as e:  # SpecError and the case validation's one-line errors
-        print(f"run_beach: {str(e).splitlines()[0]}", file=sys.stderr)
+        print(f"beach_run: {str(e).splitlines()[0]}", file=sys.stderr)
         return 2
     out = Path(args.out or f"runs/beach-{dx:g}")
     out.mkdir(parents=True, exist_ok=True)
