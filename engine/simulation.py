@@ -124,14 +124,6 @@ class TimeInterval:
         self.next_time += self.interval
 
 
-@dataclass
-class IterationInterval:
-    every: int
-
-    def due_step(self, step: int) -> bool:
-        return step % self.every == 0
-
-
 class Diverged(Exception):
     def __init__(self, code: str, t: float, detail: str):
         super().__init__(f"{REASONS.get(code, code)} at t = {t:.4f} s: {detail}")

@@ -150,8 +150,9 @@ def cmd_info(args) -> int:
 
 
 def cmd_reanalyse(args) -> int:
-    from validation.reanalyse import reanalyse, update_summary
+    from validation.reanalyse import reanalyse, updated_summary
     from validation.report import jsonable
+    from workflows.netcdf import write_atomic_bytes
 
     for d in map(Path, args.runs):
         if not (d / "case.yaml").exists() or not (d / "gauges.nc").exists():
@@ -159,7 +160,8 @@ def cmd_reanalyse(args) -> int:
             return EXIT_INVALID
         result = reanalyse(d)
         if args.update and (d / "summary.json").exists():
-            update_summary(d, result)
+            summary = updated_summary(json.loads((d / "summary.json").read_text()), result)
+            write_atomic_bytes(d / "summary.json", (json.dumps(summary, indent=1) + "\n").encode())
         print(json.dumps(jsonable({"run": str(d), **result})))
     return EXIT_OK
 

@@ -227,17 +227,6 @@ class Registry:
         with self.read() as c:
             return c.execute("PRAGMA journal_mode").fetchone()[0]
 
-    # ------------------------------------------------------------ meta
-    def get_meta(self, key: str) -> str | None:
-        with self.read() as c:
-            row = c.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
-        return row[0] if row else None
-
-    def set_meta(self, key: str, value: str) -> None:
-        with self.write() as c:
-            c.execute("INSERT INTO meta (key, value) VALUES (?, ?) ON CONFLICT (key) DO UPDATE SET value = excluded.value",
-                      (key, value))
-
     # ------------------------------------------------------------ runs
     @staticmethod
     def _insert_run(c: sqlite3.Connection, run: NewRun, client: str, now: float,
@@ -264,10 +253,6 @@ class Registry:
     def _count_active(c: sqlite3.Connection, client: str) -> int:
         return c.execute("SELECT COUNT(*) FROM runs WHERE client = ? AND status IN ('queued', 'running')",
                          (client,)).fetchone()[0]
-
-    def count_active(self, client: str) -> int:
-        with self.read() as c:
-            return self._count_active(c, client)
 
     def get_run(self, run_id: str) -> RunRecord | None:
         with self.read() as c:
@@ -412,11 +397,6 @@ class Registry:
             c.execute("UPDATE runs SET status = 'cancelled', reason = 'cancelled by request', updated_at = ?,"
                       " finished_at = ? WHERE status IN ('queued', 'running') AND cancel_requested = 1", (now, now))
         return ids
-
-    def status_counts(self) -> dict[str, int]:
-        with self.read() as c:
-            rows = c.execute("SELECT status, COUNT(*) FROM runs GROUP BY status").fetchall()
-        return {s: 0 for s in RUN_STATUSES} | {r[0]: r[1] for r in rows}
 
     # ------------------------------------------------------------ studies
     def create_study(self, name: str, kind: str, spec: dict, runs: list[NewRun], client: str = "",

@@ -14,8 +14,6 @@ recomputed from its runup.csv (validation.beach.runup_keys). Used when an analys
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -67,20 +65,12 @@ def reanalyse(run_dir: Path) -> dict:
             "gauges": now.get("gauges")}
 
 
-def update_summary(run_dir: Path, result: dict) -> None:
-    """Write result["now"] into run_dir/summary.json (atomically), keeping the stored figures."""
-    path = run_dir / "summary.json"
-    summary = json.loads(path.read_text())
-    summary["reanalysed"] = {"previous": {k: summary.get(k) for k in KEYS + RUNUP_KEYS if k in summary or k in KEYS},
-                             "window": result["window"]}
+def updated_summary(summary: dict, result: dict) -> dict:
+    """summary with result["now"]'s metrics, the stored figures kept under reanalysed.previous."""
+    out = dict(summary)
+    out["reanalysed"] = {"previous": {k: summary.get(k) for k in KEYS + RUNUP_KEYS if k in summary or k in KEYS},
+                         "window": result["window"]}
     if result.get("gauges") is not None:
-        summary["gauges"] = json.loads(json.dumps(result["gauges"], default=float))
-    summary.update(result["now"])
-    fd, tmp = tempfile.mkstemp(dir=run_dir, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(summary, f, indent=1)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        out["gauges"] = json.loads(json.dumps(result["gauges"], default=float))
+    out.update(result["now"])
+    return out

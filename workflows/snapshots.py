@@ -16,19 +16,13 @@ from __future__ import annotations
 
 import io
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
 from engine.diagnostics.snapshot import FIELDS as SNAPSHOT_FIELDS
 from engine.diagnostics.snapshot import Snapshot
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+from workflows.netcdf import write_atomic_bytes
 
 
 def vtk_bytes(snap: Snapshot, binary: bool = True, title: str | None = None) -> bytes:
@@ -74,7 +68,7 @@ def write_vtk(snap: Snapshot, path: str | Path, binary: bool = True) -> Path:
     """One snapshot as a legacy VTK POLYDATA file (written atomically)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write(path, vtk_bytes(snap, binary))
+    write_atomic_bytes(path, vtk_bytes(snap, binary))
     return path
 
 
@@ -83,7 +77,7 @@ def write_vtk_series(entries: list[tuple[str, float]], path: str | Path) -> Path
     path = Path(path)
     doc = {"file-series-version": "1.0",
            "files": [{"name": name, "time": float(t)} for name, t in sorted(entries, key=lambda e: e[1])]}
-    _atomic_write(path, (json.dumps(doc, indent=1) + "\n").encode())
+    write_atomic_bytes(path, (json.dumps(doc, indent=1) + "\n").encode())
     return path
 
 
@@ -95,7 +89,7 @@ def save_snapshot(snap: Snapshot, path: str | Path) -> Path:
     buf = io.BytesIO()
     np.savez(buf, t=np.float64(snap.t), n_ghosts=np.int64(snap.n_ghosts), kind=snap.kind,
              **{f: getattr(snap, f) for f in SNAPSHOT_FIELDS})
-    _atomic_write(path, buf.getvalue())
+    write_atomic_bytes(path, buf.getvalue())
     return path
 
 

@@ -36,12 +36,6 @@ class Snapshot:
     def speed(self) -> np.ndarray:
         return np.hypot(self.u, self.w)
 
-    def select(self, mask: np.ndarray) -> "Snapshot":
-        """The particles where mask is True (ghost count recomputed)."""
-        mask = np.asarray(mask, dtype=bool)
-        ng = int(mask[: self.n_ghosts].sum())
-        return Snapshot(self.t, *(getattr(self, f)[mask] for f in FIELDS), self.kind[mask], ng)
-
 
 def take_snapshot(P, t: float, include_ghosts: bool = False, dtype=np.float32) -> Snapshot:
     """Copy of the particle state of P (an engine.simulation.Particles or anything with the same arrays)."""
