@@ -84,6 +84,8 @@ def create_app(settings: Settings | None = None, *, client: Any = None, start_ru
         old_umask = os.umask(0o077)  # files the service and its embedded workers create: owner-only
         make_private(settings.data_dir)
         registry = Registry(settings.registry_path)
+        if registry.migrated_from is not None:
+            log.info("registry %s migrated from schema version %d", settings.registry_path, registry.migrated_from)
         store = Store(settings.store_root)
         runner = JobRunner(settings, registry, store, client=client)
         app.state.settings, app.state.registry, app.state.store, app.state.runner = settings, registry, store, runner

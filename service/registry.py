@@ -29,7 +29,7 @@ FINISHED = ("completed", "diverged")  # a result is in the store
 TERMINAL = ("completed", "diverged", "failed", "cancelled")
 STUDY_STATUSES = ("queued", "running", "completed", "failed", "cancelled")
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # the schema below; MIGRATIONS take an older registry up to it
 
 _SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (
@@ -82,6 +82,21 @@ CREATE TABLE IF NOT EXISTS studies (
 CREATE INDEX IF NOT EXISTS studies_status ON studies (status);
 CREATE INDEX IF NOT EXISTS studies_created ON studies (created_at);
 """
+
+
+def _add_executions(conn: sqlite3.Connection) -> None:
+    """Version 2: runs count every execution (0 in older rows: counted by their submissions)."""
+    cols = {r[1] for r in conn.execute("PRAGMA table_info(runs)").fetchall()}
+    if "executions" not in cols:
+        conn.execute("ALTER TABLE runs ADD COLUMN executions INTEGER NOT NULL DEFAULT 0")
+
+
+MIGRATIONS = {2: _add_executions}
+"""Step n takes a registry at schema version n - 1 to n; each is applied once, in order, in one transaction."""
+
+
+class RegistryVersionError(RuntimeError):
+    """A registry written by a newer wavetank than this one (its schema version is above SCHEMA_VERSION)."""
 
 
 def new_id() -> str:
@@ -169,21 +184,35 @@ class Registry:
         try:
             conn.execute("PRAGMA journal_mode=WAL")  # persistent: stored in the file
             with self._tx(conn):
-                for stmt in _SCHEMA.split(";"):
-                    if stmt.strip():
-                        conn.execute(stmt)
-                # a registry made before `executions` existed gets the column (0: counted by submissions)
-                cols = {r[1] for r in conn.execute("PRAGMA table_info(runs)").fetchall()}
-                if "executions" not in cols:
-                    conn.execute("ALTER TABLE runs ADD COLUMN executions INTEGER NOT NULL DEFAULT 0")
-                conn.execute("INSERT OR IGNORE INTO meta (key, value) VALUES ('schema_version', ?)",
-                             (str(SCHEMA_VERSION),))
+                self.migrated_from = self._migrate(conn)
             try:
                 os.chmod(self.path, 0o600)  # the registry holds every client's specs: owner-only
             except OSError:
                 pass
         finally:
             conn.close()
+
+    @staticmethod
+    def _migrate(conn: sqlite3.Connection) -> int | None:
+        """Create a new registry at SCHEMA_VERSION, or take an existing one up to it step by step; returns the
+        version it was migrated from (None when it was new or current). A newer registry is refused."""
+        existed = conn.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = 'runs'").fetchone()
+        version = SCHEMA_VERSION
+        if existed:
+            conn.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+            row = conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+            version = int(row[0]) if row else 1
+            if version > SCHEMA_VERSION:
+                raise RegistryVersionError(f"the registry is at schema version {version}, written by a newer "
+                                           f"wavetank; this one reads up to {SCHEMA_VERSION}")
+            for step in range(version + 1, SCHEMA_VERSION + 1):
+                MIGRATIONS[step](conn)
+        for stmt in _SCHEMA.split(";"):
+            if stmt.strip():
+                conn.execute(stmt)
+        conn.execute("INSERT INTO meta (key, value) VALUES ('schema_version', ?) "
+                     "ON CONFLICT (key) DO UPDATE SET value = excluded.value", (str(SCHEMA_VERSION),))
+        return version if version < SCHEMA_VERSION else None
 
     # ------------------------------------------------------------ plumbing
     def _connect(self) -> sqlite3.Connection:
