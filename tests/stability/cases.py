@@ -17,11 +17,11 @@ from dataclasses import dataclass, field
 TENTH = 0.2048
 SHORT_TANK = {"tank.length": 2.46, "gauges": [{"name": "c", "x": 1.23}], "probes": []}
 ONE_WAVELENGTH_TANK = {"tank.length": 2.05, "gauges": [{"name": "c", "x": 1.0}], "probes": []}
-# the relaxation blend of method.md applied once per step (the default blends per unit time since
-# 71352b9); two must-fail cases fail only with it, their per-time counterparts survive (MUST_SURVIVE)
+# the relaxation blend of method.md applied once per step (the default blends per unit time); two
+# must-fail cases fail only with it, their per-time counterparts survive (MUST_SURVIVE)
 LITERAL_BLEND = {"numerics.relaxation_steps_per_period": None}
-# the mean-level controller (engine/boundary/level_control.py, on by default since it was added) off:
-# the drift cases measure what the open boundary does without it
+# the mean-level controller (engine/boundary/level_control.py) off, as by default: the drift cases
+# measure what the open boundary does without it
 NO_LEVEL_CONTROL = {"numerics.level_control_periods": None}
 # the paper's particle creation (a clone a zone width out per particle entering the tank; the default
 # refills the zone's outer column): the drift case measures the drain it causes
