@@ -37,7 +37,6 @@ BUILTIN: dict[str, dict] = {
         "tank": {"length": None, "relaxation_length": 5.0},
         "beach": {"slope": 0.16667, "toe_distance": 1.0},
         "resolution": {"dx": 0.01},
-        "numerics": {"dt": 1.0e-4},
         "boundary": "open_relaxation",
         "duration": 40.0,
         "gauges": [{"name": "G1", "x": 7.02}, {"name": "G2", "x": 8.81}],

@@ -21,11 +21,11 @@ def test_checks_judge_the_drift_with_and_without_the_setdown():
 
 
 def test_set_overrides_reach_the_beach_and_its_still_water_floor(tmp_path, capsys):
-    spec = beach_spec(0.04, 2, False, {"numerics.dt": None, "numerics.cfl": 0.15})
-    assert spec.numerics.dt is None and spec.numerics.cfl == 0.15 and spec.duration == 2 * spec.wave.period
-    assert beach_spec(0.04, 2, False).numerics.dt == 1e-4  # the paper's fixed step otherwise
+    spec = beach_spec(0.04, 2, False, {"numerics.dt": 1e-4, "numerics.cfl": 0.15})
+    assert spec.numerics.dt == 1e-4 and spec.numerics.cfl == 0.15 and spec.duration == 2 * spec.wave.period
+    assert beach_spec(0.04, 2, False).numerics.dt is None  # the CFL step otherwise
     floor = still_water_companion(spec)
-    assert floor.numerics.dt is None and floor.numerics.cfl == 0.15
+    assert floor.numerics.dt == 1e-4 and floor.numerics.cfl == 0.15
     # bad input: exit 2 with one line naming the key, nothing run, nothing written
     out = tmp_path / "b"
     assert main(["--dx", "0.04", "--set", "numerics.cfl=-1", "--out", str(out)]) == 2

@@ -3,7 +3,6 @@
     python -m workflows.beach_run --dx 0.02 --out beach-0.02      # 20 periods
     python -m workflows.beach_run --dx 0.01 --out beach-0.01
     python -m workflows.beach_run --coarse --out beach-coarse     # CI-sized
-    python -m workflows.beach_run --dx 0.02 --set numerics.dt=null      # the CFL step, not 1e-4 s
 
 It drives the product the way a user does -- `wavetank run <case> --snapshots`
 (python -m service.cli) in a subprocess -- once for paper-beach at the given
