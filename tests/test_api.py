@@ -526,3 +526,16 @@ def test_a_cancelled_run_leaves_no_temporary_files(live):
         assert time.monotonic() < deadline, sorted(p.name for p in store.tmp_root.iterdir())
         time.sleep(0.2)
     assert not store.has(key)
+
+
+def test_every_answer_carries_the_security_headers(offline):
+    """The dashboard and API answers forbid sniffing, framing and outside resources; the docs pages take
+    their own policy (inline scripts of Swagger UI and ReDoc); an error answer carries them too."""
+    from service.main import CSP, DOCS_CSP
+
+    for path in ("/api/health", "/", "/api/runs/" + "0" * 32):
+        r = offline.get(path)
+        assert r.headers["x-content-type-options"] == "nosniff" and r.headers["referrer-policy"] == "no-referrer"
+        assert r.headers["content-security-policy"] == CSP and r.headers["x-frame-options"] == "DENY"
+    docs = offline.get("/docs")
+    assert docs.headers["content-security-policy"] == DOCS_CSP and "x-frame-options" not in docs.headers
