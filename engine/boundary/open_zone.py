@@ -119,7 +119,8 @@ def _radiated_deviation(p_old, xi, zi, t, dt, c_w, normal, gx_node, xn, zn,
     P' = P - P_theory of an open particle's pressure from the incident wave, n the boundary's outward
     normal (normal = -1 at the inflow, +1 at the outflow): what differs from the incident wave leaves
     the tank. dP'/dn is the node's MLS gradient, fitted over fluid, ghosts and open particles so that
-    it spans the boundary, less the theory's at the node (central difference over dx0/10)."""
+    it spans the boundary, less the theory's at the node (a central difference over a tenth of the
+    particle's distance to its node)."""
     e = 0.05 * abs(xn - xi) if xn != xi else 1e-4
     g_th = (p_theory(xn + e, zn, t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
             - p_theory(xn - e, zn, t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)) / (2.0 * e)
