@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 
+import meshio
 import numpy as np
 import pytest
 
@@ -23,7 +24,7 @@ from engine.kernels.smoothing import GAUSSIAN, kernel_w
 from validation import metrics
 from validation.beach import (BeachRecord, beach_metrics, despike, hunt_reference, noise_band, noise_times,
                               pressure_noise, runup_statistics, still_water_companion)
-from workflows.snapshots import pressure_figure, read_vtk, write_vtk
+from workflows.snapshots import pressure_figure, write_vtk
 
 DX = 0.02
 H_SM = 1.2 * DX
@@ -414,19 +415,22 @@ def test_snapshot_copies_mobile_particles_and_optionally_ghosts():
     assert take_snapshot(P, 1.5).n == 3
 
 
-@pytest.mark.parametrize("binary", [True, False])
-def test_vtk_file_parses_with_header_and_point_count(tmp_path, binary):
+def test_vtk_file_is_a_binary_vtu_point_cloud_with_the_fields(tmp_path):
     s = take_snapshot(_P(), 0.25, include_ghosts=True)
-    path = write_vtk(s, tmp_path / "p.vtk", binary=binary)
-    head = path.read_bytes()[:200].split(b"\n")
-    assert head[0] == b"# vtk DataFile Version 3.0" and head[3] == b"DATASET POLYDATA"
-    v = read_vtk(path)
-    assert v["points"].shape == (7, 3) and v["vertices"].shape == (7, 2)
-    assert set(v["arrays"]) == {"pressure", "density", "speed", "kind", "velocity"}
-    assert np.allclose(v["points"][:, 0], s.x, atol=1e-6) and np.allclose(v["points"][:, 2], s.z, atol=1e-6)
-    assert np.allclose(v["arrays"]["pressure"], s.p, rtol=1e-6)
-    assert np.allclose(v["arrays"]["speed"], np.hypot(s.u, s.w), rtol=1e-6)
-    assert list(v["arrays"]["kind"]) == [1, 1, 1, 0, 0, 0, 0]
+    path = write_vtk(s, tmp_path / "p.vtu")
+    head = path.read_bytes()[:400]
+    assert b'<VTKFile type="UnstructuredGrid"' in head and b'compressor="vtkZLibDataCompressor"' in head
+    assert b'format="binary"' in head and b'format="ascii"' not in path.read_bytes()
+    assert [f.name for f in tmp_path.iterdir()] == ["p.vtu"]  # the temporary file is renamed into place
+    v = meshio.read(path)
+    assert v.points.shape == (7, 3) and [(c.type, c.data.shape) for c in v.cells] == [("vertex", (7, 1))]
+    assert set(v.point_data) == {"pressure", "density", "speed", "kind", "velocity"}
+    assert np.allclose(v.points[:, 0], s.x, atol=1e-6) and np.allclose(v.points[:, 2], s.z, atol=1e-6)
+    assert (v.points[:, 1] == 0).all()
+    assert np.allclose(v.point_data["pressure"], s.p, rtol=1e-6)
+    assert np.allclose(v.point_data["speed"], np.hypot(s.u, s.w), rtol=1e-6)
+    assert np.allclose(v.point_data["velocity"], np.c_[s.u, np.zeros(s.n), s.w], rtol=1e-6)
+    assert list(v.point_data["kind"]) == [1, 1, 1, 0, 0, 0, 0]
 
 
 def test_pressure_png_is_written(tmp_path):
@@ -470,9 +474,9 @@ def test_closed_slope_tank_with_observers(tmp_path):
     assert m["boundary_pressure_noise"] is not None and m["boundary_pressure_noise"] < 0.2
     files = write_beach_outputs(rec, spec, tmp_path)
     assert (tmp_path / "runup.csv").is_file() and (tmp_path / "snapshots" / "pressure.png").stat().st_size > 0
-    vtks = [f for f in files if f.endswith(".vtk")]
+    vtks = [f for f in files if f.endswith(".vtu")]
     assert len(vtks) == 14  # every 0.05 s from 0 (11) and the three picture instants
-    assert read_vtk(vtks[-1])["points"].shape[0] == sim.P.n
+    assert meshio.read(vtks[-1]).points.shape[0] == sim.P.n
     print(f"closed slope tank: {res.steps} steps, {sim.P.n} particles, {wall:.1f} s")
 
 

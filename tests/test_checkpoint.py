@@ -262,7 +262,7 @@ def test_a_run_with_snapshots_resumes_with_its_files(tmp_path):
     the VTK files, reads the earlier picture snapshot back from its file, and ends with the uninterrupted
     run's VTK series (names and times), VTK particles and picture snapshots."""
     from workflows.beach_observers import attach_beach_observers, figure_times, write_beach_outputs
-    from workflows.snapshots import read_vtk
+    import meshio
 
     spec = builtin_spec("still-water", {"beach": {"slope": 1 / 6, "toe_distance": 0.5}, "duration": 1.0,
                                         "resolution": {"dx": 0.025}, "gauges": [{"name": "flat", "x": 0.25}],
@@ -279,7 +279,7 @@ def test_a_run_with_snapshots_resumes_with_its_files(tmp_path):
     write_beach_outputs(rec, spec, tmp_path)
     series = list(rec.vtk_series)
     assert len(series) == 14  # t = 0, 0.1, ..., 1.0 and the three picture instants
-    vtk_full = {name: read_vtk(snaps / name) for name, _ in series}
+    vtk_full = {name: meshio.read(snaps / name) for name, _ in series}
     fig_full = list(rec.figure_snapshots)
     (tmp_path / "snapshots" / "pressure.png").unlink()
 
@@ -299,12 +299,12 @@ def test_a_run_with_snapshots_resumes_with_its_files(tmp_path):
     assert str(tmp_path / "snapshots" / "pressure.png") in written
     assert [n for n, _ in rec2.vtk_series] == [n for n, _ in series]
     assert np.allclose([t for _, t in rec2.vtk_series], [t for _, t in series], rtol=0, atol=1e-9)
-    series_file = json.loads((snaps / "particles.vtk.series").read_text())["files"]
+    series_file = json.loads((snaps / "particles.vtu.series").read_text())["files"]
     assert [f["name"] for f in series_file] == [n for n, _ in series]
     for name, _ in series:
-        a, b = vtk_full[name], read_vtk(snaps / name)
-        assert np.allclose(a["points"], b["points"], rtol=1e-6, atol=1e-7), name
-        assert np.allclose(a["arrays"]["pressure"], b["arrays"]["pressure"], rtol=1e-6, atol=1e-3), name
+        a, b = vtk_full[name], meshio.read(snaps / name)
+        assert np.allclose(a.points, b.points, rtol=1e-6, atol=1e-7), name
+        assert np.allclose(a.point_data["pressure"], b.point_data["pressure"], rtol=1e-6, atol=1e-3), name
     assert [s.t for s in rec2.figure_snapshots] == pytest.approx([s.t for s in fig_full], abs=1e-9)
     for a, b in zip(fig_full, rec2.figure_snapshots):
         assert a.n == b.n and np.allclose(a.x, b.x, rtol=1e-6, atol=1e-7) and np.allclose(a.p, b.p, atol=1e-3)
@@ -339,7 +339,7 @@ def test_a_run_with_snapshots_resumes_from_another_working_directory(tmp_path, m
     assert rec2.files and not Path(rec2.files[0]).is_absolute()  # as the first run named them
     assert sim2.run().status == "completed"
     written = write_beach_outputs(rec2, spec, tmp_path)
-    snaps = [Path(f) for f in written if f.endswith((".vtk", ".npz"))]
+    snaps = [Path(f) for f in written if f.endswith((".vtu", ".npz"))]
     assert len(snaps) == 14 + 3 and all(p.parent == tmp_path / "snapshots" and p.is_file() for p in snaps)
     assert (tmp_path / "snapshots" / "pressure.png").is_file() and len(rec2.figure_snapshots) == 3
     assert not (elsewhere / "snapshots").exists()

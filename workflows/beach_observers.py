@@ -15,7 +15,7 @@ t = 0 on simulated time; the step is shortened so each lands on its time):
   third of the run: snapshots (ghosts included) kept for the pressure picture
   (only with snapshots=True);
 - `beach_vtk` every vtk_interval_s (default T/2, still water: duration/10),
-  only with snapshots=True: a VTK file per instant, written at once into
+  only with snapshots=True: a VTK .vtu file per instant, written at once into
   out_dir (nothing accumulates in memory).
 
 A checkpoint carries the record (run-up, noise samples, and the names of the
@@ -33,7 +33,8 @@ from engine.case import CaseSpec, layout
 from engine.diagnostics.runup import runup_of, slope_geometry
 from engine.diagnostics.snapshot import take_snapshot
 from validation.beach import RUNUP_CSV_COLUMNS, BeachRecord, noise_band, noise_times, pressure_noise
-from workflows.snapshots import load_snapshot, pressure_figure, save_snapshot, write_vtk, write_vtk_series
+from workflows.snapshots import (SERIES_NAME, VTK_SUFFIX, load_snapshot, pressure_figure, save_snapshot, write_vtk,
+                                 write_vtk_series)
 
 RUNUP_INTERVAL_S = 1.0 / 50.0
 
@@ -94,13 +95,13 @@ def attach_beach_observers(sim, spec: CaseSpec, *, snapshots: bool = False, out_
         vtk_dir.mkdir(parents=True, exist_ok=True)
 
         # files are named by their place in rec.vtk_series, which travels in a checkpoint: a resumed
-        # run goes on numbering (and rewrites what a killed session wrote after its last checkpoint)
+        # run goes on numbering (and rewrites what a killed process wrote after its last checkpoint)
         def vtk(s) -> None:
             snap = take_snapshot(s.P, s.t, include_ghosts=True)
-            p = write_vtk(snap, vtk_dir / f"particles_{len(rec.vtk_series):05d}.vtk")
+            p = write_vtk(snap, vtk_dir / f"particles_{len(rec.vtk_series):05d}{VTK_SUFFIX}")
             rec.vtk_series.append((p.name, s.t))
             rec.files.append(str(p))
-            write_vtk_series(rec.vtk_series, vtk_dir / "particles.vtk.series")
+            write_vtk_series(rec.vtk_series, vtk_dir / SERIES_NAME)
 
         def figure(k: int):
             def take(s) -> None:
@@ -152,8 +153,8 @@ def write_beach_outputs(rec: BeachRecord, spec: CaseSpec, out_dir: str | Path) -
     files = [str(snap_dir / Path(f).name) for f in rec.files]
     if rec.runup_t:
         files.append(str(write_runup_csv(rec, out / "runup.csv")))
-    if rec.vtk_series and any(f.endswith(".vtk") for f in files):  # as the run's record has it, not as a
-        write_vtk_series(rec.vtk_series, snap_dir / "particles.vtk.series")  # killed session left it
+    if rec.vtk_series and any(f.endswith(VTK_SUFFIX) for f in files):  # as the run's record has it, not
+        write_vtk_series(rec.vtk_series, snap_dir / SERIES_NAME)  # as a killed process left it
     if len(rec.figure_snapshots) < len(rec.figure_files):  # a resumed run: earlier instants from their files
         rec.figure_snapshots = [load_snapshot(snap_dir / Path(p).name) for p in rec.figure_files]
     if rec.figure_snapshots:

@@ -10,7 +10,8 @@ dx and once for its still-water companion (validation.beach.still_water_companio
 the same depth, slope, toe and dx, closed, at rest) whose pressure-noise
 figure is the floor. Running the CLI rather than importing the runner checks
 exactly the path whose outputs the numbers come from; of workflows/ this driver
-script uses only the `--set` parser (workflows.specs.parse_sets). Each run writes its
+script uses only the `--set` parser (workflows.specs.parse_sets) and the VTK series'
+file name (workflows.snapshots.SERIES_NAME). Each run writes its
 directory (summary.json, gauges.nc, case.yaml, runup.csv, snapshots/ with
 pressure.png and the VTK series); this script adds beach_validation.json
 and prints each figure with its check (docs/results.md, paper-beach).
@@ -27,6 +28,7 @@ from pathlib import Path
 
 from engine.cases import builtin_spec
 from validation.beach import shoreline_x, steady_start, still_water_companion
+from workflows.snapshots import SERIES_NAME
 from workflows.specs import SpecError, parse_sets
 
 RUNUP_TOLERANCE = 0.25  # |R / R_Hunt - 1|
@@ -174,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         still = run_cli(still_case, out / "still")
     r = checks(spec, beach, still)
     r["pictures"] = {"pressure_png": str(out / "beach" / "snapshots" / "pressure.png"),
-                     "vtk_series": str(out / "beach" / "snapshots" / "particles.vtk.series")}
+                     "vtk_series": str(out / "beach" / "snapshots" / SERIES_NAME)}
     (out / "beach_validation.json").write_text(json.dumps(r, indent=2) + "\n")
     print(report(r))
     print(f"written: {out / 'beach_validation.json'}")
