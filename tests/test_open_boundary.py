@@ -292,3 +292,47 @@ def test_orlanski_closure_runs_the_coarse_wave_without_divergence():
     hydro = 1000 * 9.81 * -P.z[s][out]
     assert out.sum() > 0
     assert np.all(np.abs(P.p[s][out] - hydro) < 0.1 * hydro)
+
+
+def test_r2_and_the_outflow_take_the_wave_only_once_its_front_arrives():
+    """In a tank four wavelengths long the front leaves R1 at t = 0 and reaches R2 at (length - 2 L_r) / c_g:
+    before that R2 and the outflow's open particles are held to still water while R1 already carries the
+    full wave; once the front has passed the outflow they carry the theory's velocity, as R1 does."""
+    from engine.waves.stokes import group_velocity
+    from engine.waves.theory import wave_u
+
+    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "tank.length": 12.29})
+    T, d = spec.wave.period, spec.water_depth
+    cg = group_velocity(T, d)
+    sim = Simulation(spec)
+    b = sim.boundary
+    L_r, length = b.lay.relaxation_length, b.lay.length
+    t_r2 = (length - 2.0 * L_r) / cg
+    t_ramp = spec.wave.ramp_periods * T
+    assert t_r2 > t_ramp + 1.0  # R1's target is fully ramped while R2's front is still on its way
+
+    def after(t):
+        s = Simulation(spec)
+        P = s.P
+        P.u[P.ng:P.n] = 0.0
+        s.boundary.after_step(t, 1e-3)
+        m = np.arange(P.n) >= P.ng
+        x, z, kind = P.x[:P.n], P.z[:P.n], P.kind[:P.n]
+        r1 = m & (kind == 0) & (x > 0.0) & (x < 0.5 * L_r)
+        far = m & (x > length - 0.5 * L_r) & ((kind == 0) | (kind == 2))
+        return P, x, z, r1, far
+
+    P, x, z, r1, far = after(t_ramp + 0.5)
+    assert far.sum() > 50 and r1.sum() > 50
+    assert np.abs(P.u[:P.n][r1]).max() > 0.05
+    assert np.abs(P.u[:P.n][far]).max() == 0.0
+    t_late = t_ramp + (length + b.width - L_r) / cg + 0.5
+    P, x, z, r1, far = after(t_late)
+    u_th = np.array([wave_u(xi, zi, t_late, *b.wave) for xi, zi in zip(x[far], z[far])])
+    open_far = (P.kind[:P.n][far] == 2)
+    # the open particles carry the theory's u itself; R2's, blended from rest, a fraction of it
+    u_far = P.u[:P.n][far]
+    assert np.allclose(u_far[open_far], u_th[open_far], atol=1e-12)
+    assert np.abs(u_th).max() > 0.05 and np.abs(u_far[~open_far]).max() > 0.01
+    assert np.all(u_far[~open_far] * u_th[~open_far] >= 0.0)
+    assert np.all(np.abs(u_far[~open_far]) <= np.abs(u_th[~open_far]) + 1e-12)

@@ -14,8 +14,9 @@ from numba import njit, prange
 
 from engine.kernels.forces import DEAD, FLUID, OPEN
 from engine.kernels.mls import quadratic_mls2
-from engine.waves.theory import wave_pressure as p_theory
-from engine.waves.theory import wave_u_at, wave_u_factors
+from engine.waves.stokes import ramp
+from engine.waves.theory import front_ramp, wave_u_at, wave_u_factors
+from engine.waves.theory import wave_pressure_r as p_theory
 
 
 @njit(cache=True)
@@ -114,17 +115,17 @@ def _node_pressure(mode, p_old, dt, c_w, ui, wi, p_n, gx, gz, order_used, rx, rz
 
 @njit(cache=True, inline="always")
 def _radiated_deviation(p_old, xi, zi, t, dt, c_w, normal, gx_node, xn, zn,
-                        height, period, depth, k, order, t_ramp, coeffs, rho0, gravity):
+                        height, period, depth, k, order, r_now, r_prev, coeffs, rho0, gravity):
     """Orlanski's radiation condition dP'/dt + C_w dP'/dn = 0 (method.md section 4) on the deviation
     P' = P - P_theory of an open particle's pressure from the incident wave, n the boundary's outward
     normal (normal = -1 at the inflow, +1 at the outflow): what differs from the incident wave leaves
     the tank. dP'/dn is the node's MLS gradient, fitted over fluid, ghosts and open particles so that
     it spans the boundary, less the theory's at the node (a central difference over a tenth of the
-    particle's distance to its node)."""
+    particle's distance to its node). r_now, r_prev: the theory's ramp at t and t - dt."""
     e = 0.05 * abs(xn - xi) if xn != xi else 1e-4
-    g_th = (p_theory(xn + e, zn, t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
-            - p_theory(xn - e, zn, t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)) / (2.0 * e)
-    dev_old = p_old - p_theory(xi, zi, t - dt, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
+    g_th = (p_theory(xn + e, zn, t, height, period, depth, k, order, r_now, coeffs, rho0, gravity)
+            - p_theory(xn - e, zn, t, height, period, depth, k, order, r_now, coeffs, rho0, gravity)) / (2.0 * e)
+    dev_old = p_old - p_theory(xi, zi, t - dt, height, period, depth, k, order, r_prev, coeffs, rho0, gravity)
     return dev_old - dt * c_w * normal * (gx_node - g_th)
 
 
@@ -132,7 +133,7 @@ def _radiated_deviation(p_old, xi, zi, t, dt, c_w, normal, gx_node, xn, zn,
 def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_node, order_used, node_x, node_z,
                        t, dt, c_w, rho0, c0, gravity, pressure_mode,
                        height, period, depth, k, order, t_ramp, coeffs, x_mid=0.0, u_in=0.0, u_out=0.0,
-                       z_bottom_row=-math.inf):
+                       z_bottom_row=-math.inf, front_x0=0.0, front_inv_c=0.0):
     """u from theory, plus a uniform current (u_in at x < x_mid, u_out beyond: the mean-level control
     of engine.boundary.level_control); w from the node; rho from the equation of state; P by
     mode 0: Orlanski's radiation condition (method.md section 4) on the deviation from the incident
@@ -145,17 +146,25 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
             extrapolated at the inflow, a pressure hole grew at the floor corner (one-sided node fits
             there) until the floor ghosts, which mirror into the open zone, no longer held the fluid
             (docs/method.md, "Open-particle pressure at the inflow").
+    front_x0, front_inv_c: the outflow's theory (x >= x_mid) ramps with the travelling front
+    (engine.waves.theory.front_ramp); the inflow's with the plain ramp.
     """
     inv_c2 = 1.0 / (c0 * c0)
     r, den1, qd = wave_u_factors(t, depth, k, order, t_ramp)
+    r_prev = ramp(t - dt, t_ramp)
     for q in prange(idx.shape[0]):
         i = idx[q]
-        ut = wave_u_at(x[i], z[i], t, height, period, depth, k, order, coeffs, r, den1, qd)
+        ri = r
+        ri_prev = r_prev
+        if front_inv_c != 0.0 and x[i] >= x_mid:
+            ri = front_ramp(x[i], t, t_ramp, front_x0, front_inv_c)
+            ri_prev = front_ramp(x[i], t - dt, t_ramp, front_x0, front_inv_c)
+        ut = wave_u_at(x[i], z[i], t, height, period, depth, k, order, coeffs, ri, den1, qd)
         u[i] = ut + (u_in if x[i] < x_mid else u_out)
         # the theory's pressure needs no node (it is 0 above the theoretical surface)
         theory_p = pressure_mode == 3 or (pressure_mode == 4 and x[i] < x_mid)
         if theory_p or pressure_mode == 0:
-            p_target = p_theory(x[i], z[i], t, height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
+            p_target = p_theory(x[i], z[i], t, height, period, depth, k, order, ri, coeffs, rho0, gravity)
         if theory_p:
             p[i] = p_target
         if order_used[q] >= 0:
@@ -169,7 +178,7 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
             if pressure_mode == 0:
                 p[i] = p_target + _radiated_deviation(
                     p[i], x[i], z[i], t, dt, c_w, -1.0 if x[i] < x_mid else 1.0, dpdx_node[q], node_x[q],
-                    node_z[q], height, period, depth, k, order, t_ramp, coeffs, rho0, gravity)
+                    node_z[q], height, period, depth, k, order, ri, ri_prev, coeffs, rho0, gravity)
             elif not theory_p:
                 p[i] = _node_pressure(pressure_mode, p[i], dt, c_w, u[i], w[i], p_node[q], dpdx_node[q],
                                       dpdz_node[q], order_used[q], x[i] - node_x[q], z[i] - node_z[q],

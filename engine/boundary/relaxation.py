@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit, prange
 
 from engine.kernels.forces import FLUID
-from engine.waves.theory import wave_u_at, wave_u_factors
+from engine.waves.theory import front_ramp, wave_u_at, wave_u_factors
 
 _E1 = math.e - 1.0
 
@@ -43,7 +43,8 @@ def zone_members(first, n, kind, x, x_edge, length, direction, out):
 
 @njit(parallel=True, cache=True)
 def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
-                   height, period, depth, k, order, t_ramp, coeffs, beta, wall_taper, power, u_offset=0.0):
+                   height, period, depth, k, order, t_ramp, coeffs, beta, wall_taper, power, u_offset=0.0,
+                   front_x0=0.0, front_inv_c=0.0):
     r, den1, qd = wave_u_factors(t, depth, k, order, t_ramp)  # once for the zone
     for q in prange(idx.shape[0]):
         i = idx[q]
@@ -53,7 +54,8 @@ def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
             a = a**power
         ut = 0.0
         if wave_target:
-            ut = wave_u_at(x[i], z[i], t, height, period, depth, k, order, coeffs, r, den1, qd)
+            ri = r if front_inv_c == 0.0 else front_ramp(x[i], t, t_ramp, front_x0, front_inv_c)
+            ut = wave_u_at(x[i], z[i], t, height, period, depth, k, order, coeffs, ri, den1, qd)
             if wall_taper > 0.0:
                 ut *= min((1.0 - chi) * length / wall_taper, 1.0)
             ut += u_offset
@@ -63,7 +65,7 @@ def _relax_members(idx, x, z, u, t, x_edge, length, direction, wave_target,
 @njit(cache=True)
 def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_target,
                height, period, depth, k, order, t_ramp, coeffs, beta, wall_taper, power=1.0, scratch=None,
-               u_offset=0.0):
+               u_offset=0.0, front_x0=0.0, front_inv_c=0.0):
     """Blend u of fluid particles with 0 < chi <= 1, chi = direction * (x_edge - x) / length.
 
     direction = +1 for R1 (the zone lies at x < x_edge), -1 for R2 (x > x_edge).
@@ -75,6 +77,8 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
     power: the blend weight is a_r^power (power = N dt / T for relaxation_steps_per_period = N).
     scratch: an int64 work array of at least n entries (allocated when None).
     u_offset: a uniform current added to the wave target (the return current of a closed tank).
+    front_x0, front_inv_c: the target's ramp is the travelling front's (engine.waves.theory.front_ramp);
+    front_inv_c = 0: the plain ramp.
 
     The zone's particles are gathered first and the blend runs in parallel over them: particles
     are stored in cell order, so a zone is one contiguous stretch of the arrays, and a parallel
@@ -84,4 +88,5 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
         scratch = np.empty(n, dtype=np.int64)
     cnt = zone_members(first, n, kind, x, x_edge, length, direction, scratch)
     _relax_members(scratch[:cnt], x, z, u, t, x_edge, length, direction, wave_target,
-                   height, period, depth, k, order, t_ramp, coeffs, beta, wall_taper, power, u_offset)
+                   height, period, depth, k, order, t_ramp, coeffs, beta, wall_taper, power, u_offset,
+                   front_x0, front_inv_c)

@@ -22,9 +22,8 @@ from engine.boundary.level_control import LevelControl
 from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN, WALL
 from engine.neighbors import NeighborList
-from engine.waves.stokes import mass_transport_velocity, ramp, stokes_volume_flux
-from engine.waves.theory import wave_eta as eta_theory
-from engine.waves.theory import wave_tuple
+from engine.waves.stokes import group_velocity, mass_transport_velocity, ramp, stokes_volume_flux
+from engine.waves.theory import front_ramp, wave_eta_r, wave_tuple
 
 BETA = 3.5
 REFILL_BLOCK = 0.9  # the refill: a site is free when no particle lies within this many dx0
@@ -70,6 +69,20 @@ class WaveBoundary:
         # R2 exists for wave tanks; its target is the incident wave when the outflow is open
         self.has_r2 = self.relax and spec.scene == "wave_tank"
         self.r2_wave_target = 1 if self.outflow else 0
+        # R2 and the outflow ramp their target as the wave front reaches them: it leaves R1's fluid-side edge
+        # at t = 0 and travels at the group velocity. With the start-up ramp alone they prescribed the wave
+        # before it arrived and sent it back into the tank (a 4-wavelength tank, W3 at dx0 = 0.0155 m: a
+        # left-going wave of 17 % of the incident one until the front reached R2)
+        self.front_x0 = lay.relaxation_length if self.relax else 0.0
+        self.front_inv_c = 1.0 / group_velocity(w.period, self.d, sim.gravity) if self.outflow else 0.0
+        # Until the front arrives the inflow's Stokes transport M = g H^2 / (8 c) travels ahead of it as a
+        # free long wave (celerity sqrt(g d)), carried by a current M / d: R2 and the outflow pass that
+        # current from the long wave's arrival until the wave's own drift takes over, or they reflect it
+        # (measured: the level rose 10 mm and the mass 2 % without it)
+        self.u_front = 0.0
+        if self.inflow and self.outflow and self.front_inv_c > 0.0:
+            self.u_front = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) / self.d
+        self.long_inv_c = 1.0 / self.c_w
         self.nodes = NeighborList(256, sim.nlist.nbr.shape[1])
         self.created = 0
         self.deleted = 0
@@ -85,7 +98,9 @@ class WaveBoundary:
             balance = self.inflow and self.outflow
         if self.refill and balance and (self.inflow or self.outflow):
             stokes = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) * w.period / (self.sx * self.sz)
-            self.balance = FluxBalance(w.period, w.ramp_periods * w.period, stokes, REFILL_BLOCK)
+            # it balances once the front has reached the outflow, which takes nothing out before
+            t_start = w.ramp_periods * w.period + max(lay.length - self.front_x0, 0.0) * self.front_inv_c
+            self.balance = FluxBalance(w.period, t_start, stokes, REFILL_BLOCK)
         # mean-level control at the inflow when there is one (it is the inflow that under-delivers the
         # wave's mass transport: level_control.py), else at the outflow; on the open particles only, so
         # the mass enters at the boundary itself; a closed tank (relaxation_only) conserves its mass
@@ -129,7 +144,8 @@ class WaveBoundary:
             if self.has_r2:
                 power2 = self._blend_power(self.relax_n2, dt)
                 relax_zone(P.ng, P.n, P.kind, P.x, P.z, P.u, t, self.lay.length - L, L, -1.0,
-                           self.r2_wave_target, *self.wave, BETA, taper_out, power2, scratch)
+                           self.r2_wave_target, *self.wave, BETA, taper_out, power2, scratch,
+                           self._front_current(t), self.front_x0, self.front_inv_c)
         if self.inflow or self.outflow:
             self._species(t)
             self._top_layers(t)
@@ -168,7 +184,7 @@ class WaveBoundary:
         P = self.sim.P
         rho0, g, c0 = self.sim.rho0, self.sim.gravity, self.sim.c0
         for x_c in self.outer_x:
-            level = eta_theory(x_c, t, *self.wave)
+            level = self._eta_target(x_c, t)
             m = int(np.searchsorted(self.z_sites, level - 0.5 * self.sz, side="right"))
             if m == 0:
                 continue
@@ -242,7 +258,7 @@ class WaveBoundary:
             if cnt == 0:
                 continue
             level = z_top + 0.5 * self.sz
-            target = eta_theory(x_b, t, *self.wave)
+            target = self._eta_target(x_b, t)
             top_row = top[:n_top].copy()
             if target - level > self.dx:
                 k = top_row.size
@@ -283,8 +299,25 @@ class WaveBoundary:
         self.node_fallbacks += int((used < 2).sum())
         set_open_particles(idx, P.x, P.z, P.u, P.w, P.p, P.rho, w_node, p_node, gx, gz, used, node_x, node_z,
                            t, dt, self.c_w, sim.rho0, sim.c0, sim.gravity, self.pressure_mode, *self.wave,
-                           0.5 * self.lay.length, self.u_in + self._return_now(t), self.u_out,
-                           -self.d + 0.5 * self.sz)
+                           0.5 * self.lay.length, self.u_in + self._return_now(t),
+                           self.u_out + self._front_current(t),
+                           -self.d + 0.5 * self.sz, self.front_x0, self.front_inv_c)
+
+    def _front_current(self, t: float) -> float:
+        """The current (+x) that carries the inflow's transport out between the long wave's arrival at the
+        outflow and the wave's: M / d (r_long^2 - r_front^2), the transport going as H^2."""
+        if self.u_front == 0.0:
+            return 0.0
+        t_ramp, x_out = self.wave[5], self.lay.length
+        r_long = front_ramp(x_out, t, t_ramp, self.front_x0, self.long_inv_c)
+        r_wave = front_ramp(x_out, t, t_ramp, self.front_x0, self.front_inv_c)
+        return self.u_front * (r_long * r_long - r_wave * r_wave)
+
+    def _eta_target(self, x: float, t: float) -> float:
+        """The theory's surface at x that the open zones keep, ramped as the front reaches x."""
+        H, T, d, k, order, t_ramp, coeffs = self.wave
+        r = front_ramp(x, t, t_ramp, self.front_x0, self.front_inv_c)
+        return wave_eta_r(x, t, H, T, d, k, order, r, coeffs)
 
     def _blend_power(self, n, dt: float) -> float:
         """The exponent of a zone's blend weight: N dt / T for N blends a period, 1 (literal) for None."""

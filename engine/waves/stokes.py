@@ -268,13 +268,19 @@ def eta(x, t, height, period, depth, k, order, t_ramp):
     k is the linear wavenumber (1/m, see :func:`wavenumber`); order 1 = Airy,
     order >= 2 = second-order Stokes; multiplied by ramp(t, t_ramp).
     """
+    return eta_r(x, t, height, period, depth, k, order, ramp(t, t_ramp))
+
+
+@njit(cache=True)
+def eta_r(x, t, height, period, depth, k, order, r):
+    """:func:`eta` with the ramp factor r given (a travelling front's, engine.waves.theory.front_ramp)."""
     omega = 2.0 * math.pi / period
     theta = k * x - omega * t
     value = 0.5 * height * math.cos(theta)
     if order >= 2:
         # pi H^2 / (8 L) = k H^2 / 16
         value += k * height * height / 16.0 * _eta2_factor(k * depth) * math.cos(2.0 * theta)
-    return value * ramp(t, t_ramp)
+    return value * r
 
 
 @njit(cache=True)
@@ -344,9 +350,14 @@ def pressure(x, z, t, height, period, depth, k, order, t_ramp, rho, g):
           + (3/4) rho g (pi H^2/L)/sinh 2kd [cosh 2k(z+d)/sinh^2 kd - 1/3] cos 2th
           - (1/4) rho g (pi H^2/L)/sinh 2kd [cosh 2k(z+d) - 1];
     the wave part multiplied by ramp(t, t_ramp); 0 above the theoretical surface eta(x, t)."""
-    if z > eta(x, t, height, period, depth, k, order, t_ramp):
+    return pressure_r(x, z, t, height, period, depth, k, order, ramp(t, t_ramp), rho, g)
+
+
+@njit(cache=True)
+def pressure_r(x, z, t, height, period, depth, k, order, r, rho, g):
+    """:func:`pressure` with the ramp factor r given."""
+    if z > eta_r(x, t, height, period, depth, k, order, r):
         return 0.0
-    r = ramp(t, t_ramp)
     omega = 2.0 * math.pi / period
     theta = k * x - omega * t
     # cosh k(z+d)/cosh kd, overflow-free

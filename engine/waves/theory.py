@@ -12,8 +12,8 @@ import numpy as np
 from numba import njit
 
 from . import stream
-from .stokes import (G, STREAM_ORDER, eta, pressure, ramp, theory_order, u_depth_factors, u_velocity_at, velocity,
-                     wavenumber)
+from .stokes import (G, STREAM_ORDER, eta, eta_r, pressure_r, ramp, theory_order, u_depth_factors, u_velocity_at,
+                     velocity, wavenumber)
 
 STREAM = STREAM_ORDER
 """The order code of the stream-function theory (engine.waves.stream)."""
@@ -137,10 +137,26 @@ def _stream_uw(theta, z, depth, k, coeffs):
 @njit(cache=True)
 def wave_eta(x, t, height, period, depth, k, order, t_ramp, coeffs):
     """Free-surface elevation (m above still water) at x (m), time t (s)."""
+    return wave_eta_r(x, t, height, period, depth, k, order, ramp(t, t_ramp), coeffs)
+
+
+@njit(cache=True)
+def wave_eta_r(x, t, height, period, depth, k, order, r, coeffs):
+    """:func:`wave_eta` with the ramp factor r given (:func:`front_ramp`)."""
     if order != STREAM:
-        return eta(x, t, height, period, depth, k, order, t_ramp)
+        return eta_r(x, t, height, period, depth, k, order, r)
     theta = k * x - 2.0 * math.pi / period * t
-    return _stream_eta(theta, coeffs) * ramp(t, t_ramp)
+    return _stream_eta(theta, coeffs) * r
+
+
+@njit(cache=True, inline="always")
+def front_ramp(x, t, t_ramp, x0, inv_c):
+    """The ramp of a wave train that starts at x0 at t = 0 and whose front travels at 1 / inv_c (the group
+    velocity): ramp(t - (x - x0) inv_c, t_ramp) beyond x0, the plain ramp before it (inv_c = 0: everywhere).
+
+    The absorbing side of a tank takes its target through it: with the plain ramp R2 and the outflow
+    prescribe the wave before it arrives, and send that wave back into the tank as a reflection."""
+    return ramp(t - max(x - x0, 0.0) * inv_c, t_ramp)
 
 
 @njit(cache=True)
@@ -186,15 +202,21 @@ def wave_u_at(x, z, t, height, period, depth, k, order, coeffs, r, den1, q):
 @njit(cache=True)
 def wave_pressure(x, z, t, height, period, depth, k, order, t_ramp, coeffs, rho, g):
     """Gauge pressure (Pa) at x, z, t: hydrostatic plus the ramped wave part; 0 above the surface."""
+    return wave_pressure_r(x, z, t, height, period, depth, k, order, ramp(t, t_ramp), coeffs, rho, g)
+
+
+@njit(cache=True)
+def wave_pressure_r(x, z, t, height, period, depth, k, order, r, coeffs, rho, g):
+    """:func:`wave_pressure` with the ramp factor r given (:func:`front_ramp`)."""
     if order != STREAM:
-        return pressure(x, z, t, height, period, depth, k, order, t_ramp, rho, g)
-    if z > wave_eta(x, t, height, period, depth, k, order, t_ramp, coeffs):
+        return pressure_r(x, z, t, height, period, depth, k, order, r, rho, g)
+    if z > wave_eta_r(x, t, height, period, depth, k, order, r, coeffs):
         return 0.0
     theta = k * x - 2.0 * math.pi / period * t
     u, w = _stream_uw(theta, z, depth, k, coeffs)
     c = coeffs[0]
     dyn = rho * (coeffs[1] - 0.5 * ((u - c) * (u - c) + w * w))
-    return max(-rho * g * z + ramp(t, t_ramp) * dyn, 0.0)
+    return max(-rho * g * z + r * dyn, 0.0)
 
 
 @njit(cache=True)
