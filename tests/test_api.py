@@ -10,10 +10,10 @@ One live service is shared by this module and test_dashboard_browser.py
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
-import signal
 import socket
 import threading
 import time
@@ -28,6 +28,8 @@ from hypothesis import HealthCheck, given, settings as hsettings, strategies as 
 from service.core.config import Settings
 from service.main import create_app
 from service.registry import Registry
+from tests.helpers import wait_run
+from workflows import fault_injection
 
 TOKEN = "test-token-" + "x" * 24
 TINY = {"duration": 0.2, "resolution.dx": 0.05}
@@ -76,14 +78,16 @@ class LiveService:
         assert r.status_code == 202, r.text
         return r.json()["id"]
 
-    def wait(self, run_id: str, until=("completed", "diverged", "failed", "cancelled"), timeout: float = 120) -> dict:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            r = self.http.get(f"/api/runs/{run_id}").json()
-            if r["status"] in until:
-                return r
-            time.sleep(0.2)
-        raise AssertionError(f"run {run_id} still {r['status']} after {timeout} s")
+    @contextlib.contextmanager
+    def worker_env(self, **env: str):
+        """env set in the embedded cluster's worker processes, where run_case reads it when a run starts
+        (workflows.fault_injection), and removed again after the block."""
+        client = self.app.state.runner._client
+        client.run(lambda: os.environ.update(env))
+        try:
+            yield
+        finally:
+            client.run(lambda: [os.environ.pop(k, None) for k in env])
 
     def close(self) -> None:
         self.http.close()
@@ -202,24 +206,28 @@ def test_submit_poll_download_open_netcdf(live, tmp_path):
     assert live.http.get("/api/runs", params={"status": "nonsense"}).status_code == 422
 
     # the same case again is answered from the store, not recomputed
-    again = live.wait(live.submit({"case": "still-water", "set": TINY}))
+    again = wait_run(live.http, live.submit({"case": "still-water", "set": TINY}))
     assert again["status"] == "completed" and again["key"] == run["key"]
     assert again["summary"]["started_at"] == run["summary"]["started_at"]
 
 
 def test_cancel_a_running_run_frees_its_worker(live):
-    run_id = live.submit({"case": "still-water", "set": {"duration": 30.0, "resolution.dx": 0.05}})
-    live.wait(run_id, until=("running",), timeout=120)
-    r = live.http.delete(f"/api/runs/{run_id}", headers=AUTH)
-    assert r.status_code == 202 and r.json()["cancel_requested"] is True
-    run = live.wait(run_id, timeout=30)
+    # the run stands at t = 1 s of its 30 (fault_injection's hold) until the cancel reaches it
+    with live.worker_env(**{fault_injection.HOLD_ENV: "cancel-running:1.0"}):
+        run_id = live.submit({"case": "still-water", "set": {"duration": 30.0, "resolution.dx": 0.05,
+                                                             "name": "cancel-running"}})
+        wait_run(live.http, run_id, until=("running",), min_progress=0.99 / 30.0)
+        r = live.http.delete(f"/api/runs/{run_id}", headers=AUTH)
+        assert r.status_code == 202 and r.json()["cancel_requested"] is True
+        run = wait_run(live.http, run_id, timeout=30)
     assert run["status"] == "cancelled" and run["summary"] is None
+    assert 0.99 <= run["progress"] * 30.0 < 1.1  # cancelled where it stood, at 1 s
     assert live.http.get(f"/api/runs/{run_id}/gauges.nc").status_code == 409
     assert live.http.delete(f"/api/runs/{run_id}", headers=AUTH).status_code == 409
     # the stopped simulation wrote nothing to the store, and the worker takes new work at once
     store = live.settings.store_root
     assert not (store / "runs" / run["key"]).exists()
-    after = live.wait(live.submit({"case": "still-water", "set": {"duration": 0.15, "resolution.dx": 0.05}}))
+    after = wait_run(live.http, live.submit({"case": "still-water", "set": {"duration": 0.15, "resolution.dx": 0.05}}))
     assert after["status"] == "completed"
 
 
@@ -485,25 +493,16 @@ def test_the_cluster_needs_its_credentials_and_workers_never_see_the_token(live)
 
 
 def test_attempts_count_every_execution_a_killed_worker_included(live):
-    """A worker SIGKILLed mid-run: Dask reschedules the task by itself (no exception reaches the runner),
-    and the run's attempts count both executions."""
-    run_id = live.submit({"case": "still-water", "set": {"duration": 20.0, "resolution.dx": 0.05,
-                                                         "name": "killed-worker"}})
-    live.wait(run_id, until=("running",), timeout=120)
-    client = live.app.state.runner._client
-    killed = None
-    deadline = time.monotonic() + 60
-    while killed is None and time.monotonic() < deadline:
-        for addr, keys in client.processing().items():
-            if any(str(k).startswith(f"wavetank-run-{run_id}-") for k in keys):
-                killed = client.run(os.getpid, workers=[addr])[addr]
-                os.kill(killed, signal.SIGKILL)
-                break
-        time.sleep(0.1)
-    assert killed is not None, "the run's task was never seen on a worker"
-    run = live.wait(run_id, timeout=240)
+    """A worker SIGKILLed mid-run (it kills itself at t = 3 s, after its checkpoint at 2 s: fault_injection):
+    Dask reschedules the task by itself (no exception reaches the runner), the retry resumes from that
+    checkpoint, and the run's attempts count both executions."""
+    with live.worker_env(**{fault_injection.KILL_ENV: "killed-worker:3.0"}):
+        run_id = live.submit({"case": "still-water", "set": {"duration": 20.0, "resolution.dx": 0.05,
+                                                             "name": "killed-worker"}})
+        run = wait_run(live.http, run_id, timeout=240)
     assert run["status"] == "completed", run
     assert run["failures"] == 0 and run["attempts"] == 2, (run["attempts"], run["failures"])
+    assert 2.0 - 1e-6 <= run["summary"]["checkpoints"]["resumed_from_t"] < 3.0
     live.wait_for_workers()
 
 
@@ -512,7 +511,7 @@ def test_a_cancelled_run_leaves_no_temporary_files(live):
 
     run_id = live.submit({"case": "still-water", "set": {"duration": 30.0, "resolution.dx": 0.05,
                                                          "name": "cancel-tmp"}})
-    key = live.wait(run_id, until=("running",), timeout=120)["key"]
+    key = wait_run(live.http, run_id, until=("running",))["key"]
     store = live.app.state.store
     deadline = time.monotonic() + 120  # a checkpoint every 3 s of simulated time: wait for the first
     while not checkpoints.checkpoint_path(store.checkpoint_dir(key)).exists():
@@ -520,7 +519,7 @@ def test_a_cancelled_run_leaves_no_temporary_files(live):
         assert live.http.get(f"/api/runs/{run_id}").json()["status"] == "running"
         time.sleep(0.1)
     assert live.http.delete(f"/api/runs/{run_id}", headers=AUTH).status_code == 202
-    assert live.wait(run_id, timeout=60)["status"] == "cancelled"
+    assert wait_run(live.http, run_id, timeout=60)["status"] == "cancelled"
     deadline = time.monotonic() + 60
     while any(p.name.startswith(key) or p.name.startswith(f".{key}") for p in store.tmp_root.iterdir()):
         assert time.monotonic() < deadline, sorted(p.name for p in store.tmp_root.iterdir())

@@ -4,7 +4,8 @@ Given a short case run without interruption, when the same case is checkpointed 
 saved to .npz and loaded into a fresh Simulation that finishes the run, then every sampled series equals
 the uninterrupted one (np.allclose, rtol 1e-9, atol 1e-12; in practice they are bitwise equal).
 Still water at dx0 = 0.05 m (2 s, checkpoint at 1 s) and the paper's Stokes case at dx0 = 0.04 m (2 s,
-checkpoint at 1 s); and the file path: a real SIGKILL of a run_case process, then run_case resumes.
+checkpoint at 1 s); and the file path: a real SIGKILL of a run_case process (at a simulated time, by
+workflows.fault_injection), then run_case resumes.
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,7 @@ import xarray as xr
 from engine.cases import builtin_spec
 from engine.checkpoint import check_compatible, load_state, state_dict
 from engine.simulation import Simulation
-from workflows import checkpoints
+from workflows import checkpoints, fault_injection
 from workflows.runner import run_case
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -170,29 +170,20 @@ run_case(spec, sys.argv[1], checkpoint_every_s=0.5)
 
 
 def test_run_case_resumes_after_sigkill(tmp_path):
-    """Kill -9 a real run_case process after its second checkpoint; run_case on the same dir resumes from it."""
+    """A real run_case process kills itself with SIGKILL at t = 1.2 s, after its checkpoints at 0.5 and 1 s;
+    run_case on the same dir resumes from the one at 1 s."""
     spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 3.0})
     killed = tmp_path / "killed"
-    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(killed)], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    ckpt = checkpoints.checkpoint_path(killed)
-    try:
-        deadline = time.monotonic() + 120
-        t_ckpt = 0.0
-        while proc.poll() is None and time.monotonic() < deadline and t_ckpt < 1.0:
-            state = checkpoints.read_checkpoint(ckpt)
-            t_ckpt = float(state["t"]) if state is not None else 0.0
-            time.sleep(0.05)
-        assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}"
-        assert t_ckpt >= 1.0, "no checkpoint at t >= 1 s within the deadline"
-    finally:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait(timeout=30)
-        proc.stderr.close()
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT), fault_injection.KILL_ENV: "1.2"}
+    proc = subprocess.run([sys.executable, "-c", _CHILD, str(killed)], cwd=ROOT, env=env,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()[-2000:]
+    kill = json.loads((killed / fault_injection.KILL_RECORD).read_text())
+    assert 1.2 - 1e-6 <= kill["t"] < 1.21
     assert not (killed / "summary.json").exists()
+    ckpt = checkpoints.checkpoint_path(killed)
     t_saved = float(checkpoints.read_checkpoint(ckpt)["t"])
-    assert 1.0 <= t_saved < 3.0
+    assert 1.0 - 1e-6 <= t_saved < 1.2
 
     resumed = run_case(spec, killed, checkpoint_every_s=0.5)
     assert resumed["checkpoints"]["resumed_from_t"] == pytest.approx(t_saved)
@@ -208,6 +199,28 @@ def test_run_case_resumes_after_sigkill(tmp_path):
     for key in ("steps", "particles", "dt_mean", "water_level_drift_m"):
         assert resumed[key] == pytest.approx(plain[key], rel=1e-9, abs=1e-12), key
     json.loads((killed / "summary.json").read_text())
+
+
+def test_fault_injection_reads_its_time_and_case_and_spares_a_resumed_run(tmp_path, monkeypatch):
+    env = fault_injection.KILL_ENV
+    monkeypatch.setenv(env, "1.5")
+    assert fault_injection.stop_time(env, "any") == 1.5
+    monkeypatch.setenv(env, "kill-long:2")
+    assert fault_injection.stop_time(env, "kill-long") == 2.0 and fault_injection.stop_time(env, "other") is None
+    for bad in ("soon", "kill-long:", "0", "-1"):
+        monkeypatch.setenv(env, bad)
+        with pytest.raises(ValueError, match=env):
+            fault_injection.stop_time(env, "kill-long")
+    monkeypatch.setenv(env, "1.5")
+    monkeypatch.setenv(fault_injection.HOLD_ENV, "0.5")
+    spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 2.0})
+    fresh = Simulation(spec)
+    fault_injection.attach(fresh, spec.name, tmp_path)
+    assert {"test_kill", "test_hold"} <= set(fresh.checkpointers)
+    resumed = Simulation(spec)
+    resumed.t = 0.4  # as load_state leaves a run resumed from a checkpoint
+    fault_injection.attach(resumed, spec.name, tmp_path)
+    assert not {"test_kill", "test_hold"} & set(resumed.checkpointers)
 
 
 def _slope_tank_with_beach_observers(spec):

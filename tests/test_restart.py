@@ -6,7 +6,9 @@ one run is running and the others are queued, and started again on the same
 data directory, then every run ends `completed`, each was finished exactly
 once in the registry, the store holds one whole result per run (the killed
 run's private work directory is the only thing left in tmp/), and no worker
-outlived the killed service.
+outlived the killed service. The first service's running run stands at a
+simulated time until the kill (workflows.fault_injection's hold), so the kill
+always finds it there.
 """
 
 from __future__ import annotations
@@ -23,15 +25,18 @@ from pathlib import Path
 import httpx
 import pytest
 
+from tests.helpers import wait_run
+from workflows import fault_injection
+
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = [  # distinct specs: distinct store keys
-    # long: running at the kill. Several seconds of wall on any machine (1,174 particles, ~11,000 steps), so that
-    # the progress reports (every 0.5 s of wall) show it running well before it ends
-    {"case": "still-water", "set": {"duration": 3.0, "resolution.dx": 0.025}},
+    # long: running at the kill, held at HOLD_AT_S of its 1 s (1,174 particles); the others never get there
+    {"case": "still-water", "set": {"duration": 1.0, "resolution.dx": 0.025}},
     {"case": "still-water", "set": {"duration": 0.2, "resolution.dx": 0.05}},
     {"case": "still-water", "set": {"duration": 0.2, "resolution.dx": 0.045}},
     {"case": "still-water", "set": {"duration": 0.25, "resolution.dx": 0.05}},
 ]
+HOLD_AT_S = 0.5
 
 
 def free_port() -> int:
@@ -41,11 +46,11 @@ def free_port() -> int:
 
 
 class Service:
-    def __init__(self, data: Path, log: Path):
+    def __init__(self, data: Path, log: Path, **env_extra: str):
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         env = {**os.environ, "WAVETANK_DATA": str(data), "WAVETANK_WORKERS": "1", "WAVETANK_POLL_INTERVAL_S": "0.25",
-               "PYTHONPATH": str(ROOT)}
+               "PYTHONPATH": str(ROOT), **env_extra}
         env.pop("WAVETANK_TOKEN", None)
         env.pop("WAVETANK_SCHEDULER", None)
         self.log = open(log, "ab")
@@ -95,8 +100,8 @@ class Service:
 def services(tmp_path):
     started: list[Service] = []
 
-    def start() -> Service:
-        svc = Service(tmp_path / "data", tmp_path / "service.log")
+    def start(**env: str) -> Service:
+        svc = Service(tmp_path / "data", tmp_path / "service.log", **env)
         started.append(svc)
         return svc
 
@@ -107,7 +112,7 @@ def services(tmp_path):
 
 def test_kill_and_restart_loses_nothing_and_runs_nothing_twice(services, tmp_path):
     data = tmp_path / "data"
-    first = services()
+    first = services(**{fault_injection.HOLD_ENV: str(HOLD_AT_S)})
     first.wait_ready()
     ids = []
     for body in RUNS:
@@ -115,15 +120,8 @@ def test_kill_and_restart_loses_nothing_and_runs_nothing_twice(services, tmp_pat
         assert r.status_code == 202, r.text
         ids.append(r.json()["id"])
 
-    # kill while the long run is running (some progress) and the others wait behind it (one worker)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        long_run = first.run(ids[0])
-        if long_run["status"] == "running" and long_run["progress"] > 0.05:
-            break
-        if long_run["status"] not in ("queued", "running"):  # ended before it was seen running: fail now
-            break
-        time.sleep(0.1)
+    # kill while the long run stands at HOLD_AT_S and the others wait behind it (one worker)
+    wait_run(first.http, ids[0], until=("running",), min_progress=0.99 * HOLD_AT_S / RUNS[0]["set"]["duration"])
     statuses = [first.run(i)["status"] for i in ids]
     assert statuses[0] == "running" and "queued" in statuses[1:], statuses
     first.kill()

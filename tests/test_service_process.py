@@ -24,6 +24,7 @@ import pytest
 
 from service.cli import main
 from service.core.config import Settings
+from tests.helpers import wait_run
 
 ROOT = Path(__file__).resolve().parents[1]
 STOP_WITHIN_S = 5.0
@@ -64,15 +65,6 @@ class Serve:
                 pass
             time.sleep(0.25)
         raise AssertionError(f"the service did not come up: {self.text()[-2000:]}")
-
-    def wait_run(self, run_id: str, until: tuple, timeout: float = 180) -> dict:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            r = self.http.get(f"/api/runs/{run_id}").json()
-            if r["status"] in until:
-                return r
-            time.sleep(0.2)
-        raise AssertionError(f"run {run_id} still {r['status']}")
 
     def sigterm_seconds(self) -> float:
         t0 = time.monotonic()
@@ -118,10 +110,10 @@ def test_logs_permissions_and_sigterm_with_a_busy_worker(serve):
     svc.wait_up()
     r = svc.http.post("/api/runs", json={"case": "still-water", "set": {"duration": 0.2, "resolution.dx": 0.05}})
     assert r.status_code == 202
-    short = svc.wait_run(r.json()["id"], until=("completed",))
+    short = wait_run(svc.http, r.json()["id"], until=("completed",), timeout=180)
     long_id = svc.http.post("/api/runs", json={"case": "still-water",
                                                "set": {"duration": 60.0, "resolution.dx": 0.05}}).json()["id"]
-    svc.wait_run(long_id, until=("running",))
+    wait_run(svc.http, long_id, until=("running",), timeout=180)
     assert svc.http.get("/api/runs", params={"limit": 1, "secret": "hunter2"}).status_code == 200
 
     # every directory the service and its worker made is the owner's only, and so is every file, but the

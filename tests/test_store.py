@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -14,6 +14,7 @@ import pytest
 import engine
 import workflows.runner
 from engine.cases import builtin_case
+from workflows import fault_injection
 from workflows.specs import resolve
 from workflows.store import Store, canonical_json
 
@@ -80,23 +81,19 @@ def test_a_run_that_fails_half_way_leaves_no_run(tmp_path, monkeypatch):
 
 
 def test_a_killed_process_leaves_no_summary(tmp_path):
-    """Kill -9 a real run mid-way: nothing under runs/ looks whole."""
+    """Kill -9 a real run mid-way (it kills itself at t = 1 s of 20: workflows.fault_injection): nothing
+    under runs/ looks whole."""
     store = Store(tmp_path)
     spec = tiny_spec(duration=20.0)
     key = store.key(spec)
     code = ("import sys; from workflows.store import Store; from workflows.specs import resolve; "
             f"Store(sys.argv[1]).run(resolve('still-water', {{'resolution.dx': 0.05, 'duration': 20.0}}))")
-    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], cwd=ROOT, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 90
-        while store.progress(key) is None and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert store.progress(key) is not None, "the run never reported progress"
-    finally:
-        proc.kill()
-        proc.wait(timeout=30)
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(ROOT), fault_injection.KILL_ENV: "1.0"}
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], cwd=ROOT, env=env,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, timeout=300)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()[-2000:]
+    (record,) = store.tmp_root.glob(f"{key}-*/{fault_injection.KILL_RECORD}")
+    assert 1.0 - 1e-6 <= json.loads(record.read_text())["t"] < 1.01
     assert not store.has(key)
     assert not store.run_dir(key).exists()
     assert store.keys() == []

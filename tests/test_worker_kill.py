@@ -1,8 +1,10 @@
 """A Dask worker killed with SIGKILL in the middle of a run.
 
 A real embedded cluster (workflows.cluster.get_client: one nanny-supervised worker process per slot). The
-test finds the worker process that is running a case (its progress file is fresh), and kills it with
-SIGKILL. The scheduler hands the task to a live worker (the nanny restarts the dead one) and the study
+workers' environment (the nannies' `distributed.nanny.environ`, kept across restarts) has
+WAVETANK_TEST_KILL_AT: a worker running a case from t = 0 kills itself with SIGKILL at KILL_AT_S of simulated
+time and leaves test-kill.json (its pid and t) in the attempt's work directory (workflows.fault_injection). The
+scheduler hands the task to a live worker (the nanny restarts the dead one) and the study
 completes with every run in the store. The retried attempt resumes from the checkpoint the killed one left in
 the store's tmp/<key>.checkpoint/ (workflows.store), not from t = 0, and its gauges equal those of an
 uninterrupted run (the same steps; one Numba thread on both sides). Worker deaths are bounded: the scheduler's
@@ -13,10 +15,9 @@ is retried `retries` times by submit_run; a worker death is not an exception and
 
 from __future__ import annotations
 
+import json
 import os
-import signal
 import threading
-import time
 
 import dask
 import numba
@@ -24,19 +25,22 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from workflows import checkpoints
+from workflows import fault_injection
 from workflows.campaigns import execute
 from workflows.cluster import close_client, get_client
 from workflows.specs import resolve
 from workflows.store import Store
 
 ALLOWED_FAILURES = 1
+KILL_AT_S = 1.5  # after the long run's checkpoint at 1.2 s, before the doomed run's first at 3 s
 TOL = {"rtol": 1e-9, "atol": 1e-12}
 
 
 @pytest.fixture(scope="module")
 def client():
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+    environ = {**dask.config.get("distributed.nanny.environ", default={}), fault_injection.KILL_ENV: str(KILL_AT_S)}
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+                          "distributed.nanny.environ": environ}):
         c = get_client(n_workers=2)
     try:
         yield c
@@ -48,27 +52,9 @@ def _spec(duration: float, name: str):
     return resolve("still-water", {"resolution.dx": 0.05, "duration": duration, "name": name})
 
 
-def _checkpoint_t(store: Store, key: str) -> float:
-    state = checkpoints.read_checkpoint(checkpoints.checkpoint_path(store.checkpoint_dir(key)))
-    return float(state["t"]) if state is not None else 0.0
-
-
-def _kill_worker_running(client, store: Store, key: str, after: float, deadline_s: float = 120.0,
-                         min_checkpoint_t: float = 0.0) -> int:
-    """SIGKILL the worker process running store key `key` once its progress file is newer than `after`
-    (and its checkpoint is at t >= min_checkpoint_t)."""
-    progress = store.progress_path(key)
-    deadline = time.monotonic() + deadline_s
-    while time.monotonic() < deadline:
-        fresh = progress.exists() and progress.stat().st_mtime > after
-        if fresh and _checkpoint_t(store, key) >= min_checkpoint_t:
-            for addr, keys in client.processing().items():
-                if any(str(k).startswith(f"run-{key}") for k in keys):
-                    pid = client.run(os.getpid, workers=[addr])[addr]
-                    os.kill(pid, signal.SIGKILL)
-                    return pid
-        time.sleep(0.05)
-    raise AssertionError(f"run {key} never reported progress on a worker")
+def _kills(store: Store, key: str) -> list[dict]:
+    """The records of the attempts of run `key` that killed themselves (each in its own work directory)."""
+    return [json.loads(p.read_text()) for p in sorted(store.tmp_root.glob(f"{key}-*/{fault_injection.KILL_RECORD}"))]
 
 
 def _execute_in_thread(runs, store, client):
@@ -102,10 +88,8 @@ def test_a_killed_worker_is_replaced_and_the_study_completes(client, tmp_path):
     runs = [("long", _spec(4.0, "kill-long")), ("short", _spec(1.0, "kill-short"))]
     key = store.key(runs[0][1])
     assert store.checkpoint_interval(runs[0][1]) == pytest.approx(0.4)  # a tenth of the duration
+    workers = set(client.run(os.getpid).values())
     th, out = _execute_in_thread(runs, store, client)
-    pid = _kill_worker_running(client, store, key, after=0.0, min_checkpoint_t=1.0)
-    t_killed = _checkpoint_t(store, key)  # the checkpoint the killed attempt left (no writer is left)
-    assert 1.0 <= t_killed < 4.0
     th.join(timeout=300)
     assert not th.is_alive(), "the study did not finish"
     assert "error" not in out, out.get("error")
@@ -114,10 +98,14 @@ def test_a_killed_worker_is_replaced_and_the_study_completes(client, tmp_path):
     assert sorted(store.keys()) == sorted(store.key(s) for _, s in runs)  # runs lost: 0
     summary = store.summary(key)
     assert summary["t_end"] == pytest.approx(4.0)
-    assert pid not in client.run(os.getpid).values()  # the killed process is gone; a fresh one serves
+    (kill,) = _kills(store, key)  # one worker process killed itself, running the long case, at KILL_AT_S
+    assert kill["pid"] in workers and KILL_AT_S - 1e-6 <= kill["t"] < KILL_AT_S + 0.01
+    assert kill["pid"] not in client.run(os.getpid).values()  # the killed process is gone; a fresh one serves
 
-    # the retry resumed from the killed attempt's checkpoint, and the checkpoint is gone once stored
-    assert summary["checkpoints"]["resumed_from_t"] == pytest.approx(t_killed, rel=1e-12)
+    # the retry resumed from the killed attempt's last checkpoint (every 0.4 s: the one at 1.2 s), and the
+    # checkpoint is gone once stored
+    t_killed = summary["checkpoints"]["resumed_from_t"]
+    assert 1.2 - 1e-6 <= t_killed < KILL_AT_S
     assert not store.checkpoint_dir(key).exists()
     # only the killed attempt's work directory is left (sweep_tmp's to clear), not a progress file or a
     # half-written copy of one
@@ -143,12 +131,8 @@ def test_a_run_whose_workers_keep_dying_fails_with_the_reason(client, tmp_path):
     store = Store(tmp_path / "store")
     spec = _spec(30.0, "kill-always")
     key = store.key(spec)
+    assert store.checkpoint_interval(spec) == pytest.approx(3.0)  # none before the kill: each attempt from 0
     th, out = _execute_in_thread([("doomed", spec)], store, client)
-    after, killed = 0.0, []
-    for _ in range(ALLOWED_FAILURES + 1):
-        killed.append(_kill_worker_running(client, store, key, after=after))
-        after = time.time()
-    assert len(set(killed)) == ALLOWED_FAILURES + 1  # a fresh worker process each time, each killed mid-run
     th.join(timeout=120)
     assert not th.is_alive(), "the study did not finish"
     assert "error" not in out, out.get("error")
@@ -156,3 +140,6 @@ def test_a_run_whose_workers_keep_dying_fails_with_the_reason(client, tmp_path):
     assert row["status"] == "failed"
     assert "KilledWorker" in row["reason"], row["reason"]
     assert not store.has(key)
+    kills = _kills(store, key)  # a fresh worker process each time, each killed mid-run
+    assert len({k["pid"] for k in kills}) == len(kills) == ALLOWED_FAILURES + 1, kills
+    assert all(KILL_AT_S - 1e-6 <= k["t"] < KILL_AT_S + 0.01 for k in kills), kills

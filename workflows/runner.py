@@ -16,7 +16,7 @@ import engine
 from engine.case import CaseSpec, case_warnings, resolve_case
 from engine.simulation import Simulation
 from validation.analysis import analyse, reference_series, reflection_gauges
-from workflows import checkpoints
+from workflows import checkpoints, fault_injection
 from workflows.netcdf import gauges_dataset, write_atomic_bytes, write_netcdf_atomic
 from workflows.specs import to_yaml
 
@@ -117,6 +117,7 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
                                            "outside a record")
         checkpoints.restart(sim, restart_from)
     ckpt = checkpoints.attach(sim, ckpt_dir, checkpoint_every_s) if checkpoint_every_s and resumable else None
+    fault_injection.attach(sim, spec.name, out)  # the tests' kills and holds at a simulated time, if asked for
     setup_s = time.perf_counter() - wall0
     res = sim.run()
     metrics = analyse(spec, res.times, res.eta, res.mass)
