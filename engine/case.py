@@ -2,7 +2,9 @@
 
 A case is plain data (a dict, from YAML or JSON elsewhere: the engine opens no
 file). `CaseSpec.model_validate(d)` checks every field with physical sense and
-`resolve_case(base, overrides)` applies dotted overrides (``resolution.dx``).
+gives the numerics that pick by scene their scene's value (`scene_defaults`), so
+the spec says what runs; `resolve_case(base, overrides)` applies dotted
+overrides (``resolution.dx``).
 The derived geometry (zone edges, automatic lengths) lives in `layout()` so that
 every consumer reads the same numbers.
 """
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import json
 import math
 import re
 from dataclasses import dataclass
@@ -52,12 +55,19 @@ class _Strict(BaseModel):
     @classmethod
     def _suggest_unknown(cls, data: Any) -> Any:
         if isinstance(data, dict):
+            data = cls._migrate(data)
             known = set(cls.model_fields)
             for key in data:
                 if key not in known:
                     near = difflib.get_close_matches(str(key), sorted(known), n=1, cutoff=0.5)
                     hint = f"; did you mean '{near[0]}'?" if near else f"; valid keys: {', '.join(sorted(known))}"
                     raise ValueError(f"unknown key '{key}'{hint}")
+        return data
+
+    @classmethod
+    def _migrate(cls, data: dict) -> dict:
+        """The section's keys as older case files wrote them, moved to where they are now (a section that
+        moved keys overrides this)."""
         return data
 
 
@@ -106,9 +116,48 @@ class ResolutionSpec(_Strict):
         1.2, description="Smoothing length h as a multiple of dx0.")
 
 
+class ExperimentalSpec(_Strict):
+    """Options kept from the method's development to reproduce its measurements (docs/method.md), not
+    supported for use: a value other than the default is warned (CLI, API, summary.json's warnings)."""
+
+    open_pressure: Literal["extrapolate", "theory", "orlanski_lagrangian"] | None = Field(
+        None, description="A pressure rule of the open particles measured and set aside, in place of "
+        "numerics.open_pressure: extrapolate extrapolates from the interpolation node at both ends (the "
+        "inflow's floor corner diverged); theory imposes the wave theory at both (it reflects more); "
+        "orlanski_lagrangian adds the open particles' advection to orlanski (it diverged at dx0 = 0.04 m). "
+        "null: numerics.open_pressure.")
+    open_creation: Literal["refill", "clone"] = Field(
+        "refill", description="How an open zone gets new particles: refill (the default) fills the free lattice "
+        "sites of its outer column (mass conserving); clone is the paper's rule, one particle a zone width "
+        "further out per particle that enters the tank, which drains the zone (a 60 s paper-stokes run at "
+        "dx0 = 0.02 m lost 7.7 % of its mass).")
+    relaxation_outflow_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = Field(
+        None, description="R2's blend strength apart from R1's, as numerics.relaxation_steps_per_period. "
+        "null: as relaxation_steps_per_period (each other setting measured trades amplitude error for phase "
+        "error).")
+    level_control_periods: Annotated[float, Field(ge=0.5, le=1000, allow_inf_nan=False)] | None = Field(
+        None, description="Hold the tank's period-mean fluid mass at its still-water value with a uniform "
+        "current at the inflow open boundary (a PI law), time constant this many wave periods; with the refill "
+        "it raises the fluid zone by R1's depression. null: off.")
+    ghost_tension: bool = Field(
+        True, description="Whether a fluid-ghost pair's pressure force may pull (true: the method). false takes "
+        "the pair's pressure sum as max(P_i + P_g, 0), so a wall only pushes; it let the shoreline film tear "
+        "(paper-beach at dx0 = 0.02 m left the density band at 5.45 s).")
+
+
+# numerics keys that case files wrote before the experimental section existed, read into it
+MOVED_TO_EXPERIMENTAL = ("open_creation", "relaxation_outflow_steps_per_period", "level_control_periods",
+                         "ghost_tension")
+EXPERIMENTAL_PRESSURES = ("extrapolate", "theory", "orlanski_lagrangian")
+
+
 class NumericsSpec(_Strict):
-    """Numerical choices of the SPH scheme and of the boundaries. The nullable fields pick their value by
-    scene when null; docs/method.md gives the measurement behind each default."""
+    """Numerical choices of the SPH scheme and of the boundaries. A null in a field that picks by scene takes
+    the scene's value as the case is read, so the case as run (case.yaml) holds the value; docs/method.md
+    gives the measurement behind each default. A case file written before numerics.experimental is read with
+    the keys that moved there (open_creation, relaxation_outflow_steps_per_period, level_control_periods,
+    ghost_tension, and open_pressure's values other than theory_inflow and orlanski) in their new place;
+    lost_particles_allowed, replaced by lost_particles_fraction, only where it is null."""
 
     kernel: Literal["gaussian", "wendland"] = Field(
         "gaussian", description="Smoothing kernel: gaussian (cut at 3h) or wendland (Wendland C2, support 2h).")
@@ -123,15 +172,11 @@ class NumericsSpec(_Strict):
         "expected flow speed needs it.")
     dt: PosFloat | None = Field(
         None, description="Fixed time step in s, at most 0.3 h/c0. null: the adaptive CFL step.")
-    open_pressure: Literal["extrapolate", "orlanski", "orlanski_lagrangian", "theory", "theory_inflow"] = Field(
+    open_pressure: Literal["theory_inflow", "orlanski"] = Field(
         "theory_inflow", description="Pressure of the open (buffer) particles: theory_inflow takes the wave "
-        "theory's pressure at the inflow and extrapolates from the interpolation node at the outflow; "
-        "extrapolate does so at both; theory imposes the theory at both; orlanski applies Orlanski's radiation "
-        "condition to the deviation from the incident wave; orlanski_lagrangian adds the open particles' advection.")
-    open_creation: Literal["refill", "clone"] = Field(
-        "refill", description="How an open zone gets new particles: refill fills the free lattice sites of its "
-        "outer column (mass conserving); clone is the paper's rule, one particle a zone width further out per "
-        "particle that enters the tank.")
+        "theory's pressure at the inflow and extrapolates from the interpolation node at the outflow; orlanski "
+        "(the paper's closure) applies Orlanski's radiation condition to the deviation from the incident wave "
+        "at both. experimental.open_pressure replaces it with a rule set aside.")
     refill_balance: bool | None = Field(
         None, description="Set the refill's block radius each wave period so that the inflow passes into the "
         "tank what the outflow takes out; false keeps it at 0.9 dx0. null: on where the tank has both an inflow "
@@ -139,33 +184,26 @@ class NumericsSpec(_Strict):
     no_penetration: bool | None = Field(
         None, description="Put a fluid particle that reaches a wall's line back on it and remove its velocity "
         "into the wall. null: on for scene beach, off elsewhere.")
-    lost_particles_allowed: Annotated[int, Field(ge=0)] | None = Field(
-        None, description="Particles that may leave the domain box over the run (deleted and counted as "
-        "particles_lost); one more ends the run as escaped_domain. null: 0.1 % of the mobile particles on a "
-        "beach, none elsewhere.")
+    lost_particles_fraction: Annotated[float, Field(ge=0, le=0.1, allow_inf_nan=False)] | None = Field(
+        None, description="Fraction of the mobile (fluid and open) particles that may leave the domain box over "
+        "the run, deleted and counted as particles_lost; one more ends the run as escaped_domain. null: 0.001 "
+        "on scene beach, 0 elsewhere.")
     density_excursion_acoustic: Annotated[float, Field(ge=0, le=1000, allow_inf_nan=False)] = Field(
         10.0, description="How long, in acoustic times h/c0, the fluid density may stay outside [0.8, 1.2] rho0 "
         "before the run stops as density_out_of_band; beyond [0.7, 1.3] rho0 it stops at once. 0: stop at the "
         "first step outside the band.")
     return_current: bool | None = Field(
         None, description="Add the return current -g H^2/(8 c d) (ramped as H^2) to the inflow's prescribed "
-        "velocity and R1's target, to carry the wave's Stokes transport back out of a tank closed at the far end. "
-        "null: on where the tank has an inflow open zone and no outflow (a beach), off elsewhere.")
+        "velocity and R1's target, to carry the wave's Stokes transport back out of a tank closed at the far end "
+        "(it acts only there). null: on where the tank has an inflow open zone and no outflow (a beach), off "
+        "elsewhere.")
     relaxation_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = Field(
         300.0, description="The relaxation zones blend the velocity as strongly per unit time as this many "
-        "literal blends per wave period, whatever dt is. null: one literal blend per time step.")
-    relaxation_outflow_steps_per_period: Annotated[float, Field(ge=4, le=1e6, allow_inf_nan=False)] | None = Field(
-        None, description="The same for R2, the absorbing zone, alone. null: as relaxation_steps_per_period.")
-    level_control_periods: Annotated[float, Field(ge=0.5, le=1000, allow_inf_nan=False)] | None = Field(
-        None, description="Hold the tank's period-mean fluid mass at its still-water value with a uniform "
-        "current at the inflow open boundary (a PI law), time constant this many wave periods. null: off.")
+        "literal blends per wave period, whatever dt is. null: one literal blend per time step (the paper's).")
     wall_slip: Literal["free_slip", "no_slip"] | None = Field(
         None, description="Wall ghosts' velocity in the viscous term: free_slip mirrors the normal component "
         "only; no_slip gives -u, which drags the fluid along the wall. null: no_slip on scene beach, free_slip "
         "elsewhere.")
-    ghost_tension: bool = Field(
-        True, description="Whether a fluid-ghost pair's pressure force may pull (the method). false takes the "
-        "pair's pressure sum as max(P_i + P_g, 0), so a wall only pushes.")
     ghost_continuity: Literal["mirror", "wall"] | None = Field(
         None, description="Ghosts' velocity in the continuity equation: mirror (the method) their free-slip "
         "mirror velocity; wall the wall's own, zero, so a particle's density rises as it packs against the "
@@ -174,6 +212,69 @@ class NumericsSpec(_Strict):
         None, description="A ghost whose mirror point's Shepard sum s is below this value takes the mirror's "
         "pressure scaled by s / value (s is about 1 in the bulk, 0.5 at a flat free surface); 0 is the method. "
         "null: 0.5 on scene beach, 0 elsewhere.")
+    experimental: ExperimentalSpec = Field(
+        ExperimentalSpec(), description="Options set aside during the method's development, kept to reproduce "
+        "its measurements; any value but the default is warned.")
+
+    @classmethod
+    def _migrate(cls, data: dict) -> dict:
+        moved = [k for k in MOVED_TO_EXPERIMENTAL if k in data]
+        if isinstance(data.get("open_pressure"), str) and data["open_pressure"] in EXPERIMENTAL_PRESSURES:
+            moved.append("open_pressure")
+        if "lost_particles_allowed" in data:
+            if data["lost_particles_allowed"] is not None:
+                raise ValueError("numerics.lost_particles_allowed: replaced by numerics.lost_particles_fraction, "
+                                 "the fraction of the mobile particles that may leave the domain (e.g. 0.001)")
+            data = {k: v for k, v in data.items() if k != "lost_particles_allowed"}  # null: the scene's default
+        if not moved:
+            return data
+        exp = data.get("experimental")
+        exp = exp.model_dump() if isinstance(exp, BaseModel) else {} if exp is None else exp
+        if not isinstance(exp, dict):
+            return data  # not a mapping: the field's own validation says so
+        exp = dict(exp)
+        for key in moved:
+            if key in exp:
+                raise ValueError(f"numerics.{key}: given twice, here and as numerics.experimental.{key}, "
+                                 "its place now")
+            exp[key] = data[key]
+        return {**{k: v for k, v in data.items() if k not in moved}, "experimental": exp}
+
+    @model_validator(mode="after")
+    def _one_pressure_rule(self) -> "NumericsSpec":
+        if self.experimental.open_pressure is not None and self.open_pressure != "theory_inflow":
+            raise ValueError(f"numerics.experimental.open_pressure: replaces numerics.open_pressure, which is "
+                             f"{self.open_pressure}; give one of them")
+        return self
+
+    @property
+    def open_pressure_rule(self) -> str:
+        """The open particles' pressure rule that runs: experimental.open_pressure where set."""
+        return self.experimental.open_pressure or self.open_pressure
+
+
+def open_zones(scene: str, boundary: str) -> tuple[bool, bool]:
+    """(inflow, outflow): whether the tank has an open zone at x = 0 and at its far end."""
+    inflow = scene != "still_water" and boundary in ("open_relaxation", "open_only")
+    return inflow, inflow and scene == "wave_tank"
+
+
+# what a null resolves to in these numerics fields on a beach and elsewhere (docs/method.md, "Walls on a
+# beach"): the beach's wall model, the method's elsewhere
+BEACH_WALLS = {"no_penetration": True, "wall_slip": "no_slip", "ghost_continuity": "wall", "ghost_dry_taper": 0.5}
+METHOD_WALLS = {"no_penetration": False, "wall_slip": "free_slip", "ghost_continuity": "mirror",
+                "ghost_dry_taper": 0.0}
+BEACH_LOST_FRACTION = 0.001  # a lone run-up jet particle can skid over the slope's top end
+
+
+def scene_defaults(scene: str, boundary: str) -> dict[str, Any]:
+    """The value each nullable numerics field takes for a null in this scene and boundary."""
+    inflow, outflow = open_zones(scene, boundary)
+    beach = scene == "beach"
+    return {**(BEACH_WALLS if beach else METHOD_WALLS),
+            "refill_balance": inflow and outflow,
+            "return_current": inflow and not outflow,
+            "lost_particles_fraction": BEACH_LOST_FRACTION if beach else 0.0}
 
 
 def _check_name(v: str) -> str:
@@ -261,6 +362,7 @@ class CaseSpec(_Strict):
 
     @model_validator(mode="after")
     def _physics(self) -> "CaseSpec":
+        self._resolve_scene_defaults()
         d, dx = self.water_depth, self.resolution.dx
         if d / dx < 10:
             raise ValueError(f"resolution.dx: {dx} m gives water_depth/dx = {d / dx:.1f}; need >= 10 (use dx <= {d / 10:g})")
@@ -308,6 +410,15 @@ class CaseSpec(_Strict):
             raise ValueError(f"resolution.dx: about {n_est:,} particles exceeds the limit {MAX_PARTICLES:,}; use a coarser dx")
         return self
 
+    def _resolve_scene_defaults(self) -> None:
+        """Replace the nulls of the numerics fields that pick by scene with the scene's values, once, as the
+        spec is built: the spec (case.yaml, the store's key) then says what runs, and a case that gives those
+        values explicitly is the same case."""
+        num = self.numerics
+        fill = {k: v for k, v in scene_defaults(self.scene, self.boundary).items() if getattr(num, k) is None}
+        if fill:  # validated like a given value; set past the frozen model's guard, as it is being built
+            object.__setattr__(self, "numerics", type(num).model_validate({**num.model_dump(), **fill}))
+
 
 MIN_ANALYSED_PERIODS = 2  # the analysis needs this many wave periods in a gauge's window for a result
 WARN_ANALYSED_PERIODS = 4  # fewer than this many in the window is warned at submission
@@ -338,9 +449,21 @@ def window_warning(spec: CaseSpec) -> str | None:
             f"{WARN_ANALYSED_PERIODS} periods")
 
 
+def experimental_warnings(spec: CaseSpec) -> list[str]:
+    """One line for each numerics.experimental option the case sets to another value than its default."""
+    exp = spec.numerics.experimental
+    out = []
+    for name, info in type(exp).model_fields.items():
+        value = getattr(exp, name)
+        if value != info.default:
+            out.append(f"numerics.experimental.{name}: {json.dumps(value)} is an experimental setting, not "
+                       "supported (docs/method.md gives what it was measured to do)")
+    return out
+
+
 def case_warnings(spec: CaseSpec) -> list[str]:
     """Accepted but doubtful settings, recorded in summary.json."""
-    out = []
+    out = experimental_warnings(spec)
     if (short := window_warning(spec)) is not None:
         out.append(short)
     if spec.scene != "still_water":
@@ -424,7 +547,7 @@ def layout(spec: CaseSpec) -> Layout:
     wl = 2 * math.pi / wavenumber(spec.wave.period, d)
     has_relax = spec.boundary in ("open_relaxation", "relaxation_only")
     lr = (spec.tank.relaxation_length or wl) if has_relax else 0.0
-    inflow_open = spec.boundary in ("open_relaxation", "open_only")
+    inflow_open, _ = open_zones(spec.scene, spec.boundary)
     if spec.scene == "wave_tank":
         L = spec.tank.length if spec.tank.length is not None else 2 * lr + wl
         if L <= 2 * lr + 2 * dx:

@@ -37,18 +37,6 @@ PARTICLE_FIELDS = ("x", "z", "u", "w", "rho", "p", "m", "kind", "x_ref", "z_ref"
 # Verlet skin of the neighbour lists, in h: lists hold pairs within rc + skin and are
 # rebuilt when some particle has moved more than skin/2 since the last build.
 SKIN_OVER_H = 0.15
-# what a null gives these numerics fields on `scene: beach` (elsewhere: free slip, no correction, no taper,
-# mirrored ghosts in continuity; engine/case.py says why), so that a beach's still-water companion can take
-# the beach's values
-BEACH_NULL_DEFAULTS = {"no_penetration": True, "wall_slip": "no_slip", "ghost_dry_taper": 0.5,
-                       "ghost_continuity": "wall"}
-
-
-def _by_scene(num, key: str, beach: bool, elsewhere):
-    """numerics.<key> as the case gives it, or where it is null the beach's value or `elsewhere`'s."""
-    v = getattr(num, key)
-    return (BEACH_NULL_DEFAULTS[key] if beach else elsewhere) if v is None else v
-
 
 class Particles:
     """Structure of arrays with spare capacity: ghosts in [0, ng), the rest in [ng, n)."""
@@ -183,14 +171,13 @@ class Simulation:
         self.h, self.rc, self.kernel = sc.h, sc.rc, sc.kernel
         self.c0, self.rho0, self.gravity = sc.c0, sc.rho0, sc.gravity
         self.alpha, self.delta, self.cfl = num.alpha, num.delta, num.cfl
-        # the ghosts' options (numerics.ghost_tension, ghost_continuity, ghost_dry_taper), read once like the rest
-        beach = spec.scene == "beach"
-        self.ghost_tension = num.ghost_tension
-        self.ghost_continuity_wall = _by_scene(num, "ghost_continuity", beach, "mirror") == "wall"
-        self.ghost_dry_taper = float(_by_scene(num, "ghost_dry_taper", beach, 0.0))
+        # the walls' options, which the spec resolved by scene when it was built (engine.case.scene_defaults)
+        self.ghost_tension = num.experimental.ghost_tension
+        self.ghost_continuity_wall = num.ghost_continuity == "wall"
+        self.ghost_dry_taper = float(num.ghost_dry_taper)
         self.dt_fixed = num.dt
-        self.no_penetration = bool(_by_scene(num, "no_penetration", beach, False))
-        self.no_slip = _by_scene(num, "wall_slip", beach, "free_slip") == "no_slip"
+        self.no_penetration = bool(num.no_penetration)
+        self.no_slip = num.wall_slip == "no_slip"
         # the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts); ghosts never move
         self.visc_ug = np.zeros(max(sc.ng, 1))
         self.visc_wg = np.zeros(max(sc.ng, 1))
@@ -224,9 +211,7 @@ class Simulation:
         self._umax = 0.0
         self._amax = 0.0
         self.n_initial = self.P.n
-        self.lost_allowed = spec.numerics.lost_particles_allowed
-        if self.lost_allowed is None:
-            self.lost_allowed = int(0.001 * (self.n_initial - self.P.ng)) if spec.scene == "beach" else 0
+        self.lost_allowed = int(spec.numerics.lost_particles_fraction * (self.n_initial - self.P.ng))
         self.observers: dict[str, tuple[TimeInterval, Callable[["Simulation"], None]]] = {}
         self.checkpointers: dict = {}  # name -> engine.checkpoint.Checkpointer (never shortens a step)
         self.records: dict = {}  # name -> (get_state, set_state) of observers' records (add_record)
@@ -589,6 +574,7 @@ class Simulation:
                    "ghost_dry_taper": self.ghost_dry_taper,
                    "ghost_continuity": "wall" if self.ghost_continuity_wall else "mirror",
                    **({"wall_corrections": self.wall_corrections} if self.no_penetration else {}),
-                   **({"particles_lost": self.particles_lost} if self.lost_allowed else {}),
+                   **({"particles_lost": self.particles_lost, "particles_lost_allowed": self.lost_allowed}
+                      if self.lost_allowed else {}),
                    "density_excursions": self.density_excursion_report()},
         )

@@ -96,16 +96,18 @@ def cmd_study(args) -> int:
         runs = expand(campaign)
     except SpecError as e:
         return _fail(f"invalid study: {e}")
-    _warn_short(runs)
+    _warn_runs(runs)
     return _execute(campaign, args)
 
 
-def _warn_short(runs) -> None:
-    """The runs whose duration leaves too short an analysis window, one line each on stderr."""
-    from engine.case import window_warning
+def _warn_runs(runs) -> None:
+    """The runs whose duration leaves too short an analysis window, or that set an experimental option, one
+    line each on stderr."""
+    from engine.case import experimental_warnings, window_warning
 
     for label, spec in runs:
-        if (w := window_warning(spec)) is not None:
+        short = window_warning(spec)
+        for w in experimental_warnings(spec) + ([short] if short is not None else []):
             print(f"wavetank: warning: run {', '.join(f'{k}={v}' for k, v in label.items())}: {w}", file=sys.stderr)
 
 
@@ -118,7 +120,7 @@ def cmd_campaign(args) -> int:
         runs = expand(campaign)
     except SpecError as e:
         return _fail(f"invalid campaign: {e}")
-    _warn_short(runs)
+    _warn_runs(runs)
     return _execute(campaign, args)
 
 

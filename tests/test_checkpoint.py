@@ -80,7 +80,7 @@ def test_paper_stokes_resumes_to_the_uninterrupted_gauges(tmp_path, control):
     """Open boundary with creation/deletion of particles: counters and samples survive the checkpoint;
     with the mean-level controller on (0.5 periods: active from 1.2 s) its state survives too."""
     spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 2.0,
-                                         "numerics.level_control_periods": control})
+                                         "numerics.experimental.level_control_periods": control})
     full, state = _checkpointed_run(spec, 1.5 if control else 1.0)  # uninterrupted (a checkpointer changes nothing)
     assert full.status == "completed", full.reason
     sim, resumed = _resume(spec, state, tmp_path)
@@ -519,7 +519,7 @@ def test_a_state_saved_before_an_option_was_added_still_loads():
     spec = builtin_spec("still-water", {"resolution.dx": 0.05, "duration": 0.1})
     state = state_dict(Simulation(spec))
     case = json.loads(str(state["case"]))
-    assert case["numerics"].pop("wall_slip") is None  # as if saved before numerics.wall_slip existed
+    assert case["numerics"].pop("wall_slip") == "free_slip"  # as if saved before numerics.wall_slip existed
     older = {**state, "case": json.dumps(case)}
     check_compatible(Simulation(spec), older)
     load_state(Simulation(spec), older)

@@ -47,10 +47,10 @@ def _blend_once(overrides):
 
 
 def test_outflow_zone_takes_its_own_relaxation_strength():
-    """relaxation_outflow_steps_per_period sets R2's blend alone: R1's particles get the same u, R2's
+    """experimental.relaxation_outflow_steps_per_period sets R2's blend alone: R1's particles get the same u, R2's
     are pulled further from 0.2 m/s towards the wave when R2 is made stronger."""
     sim, x, u_same, kind = _blend_once({})
-    _, x2, u_strong, kind2 = _blend_once({"numerics.relaxation_outflow_steps_per_period": 3000.0})
+    _, x2, u_strong, kind2 = _blend_once({"numerics.experimental.relaxation_outflow_steps_per_period": 3000.0})
     assert np.array_equal(x, x2) and np.array_equal(kind, kind2)
     L, length = sim.boundary.lay.relaxation_length, sim.boundary.lay.length
     ng = sim.P.ng
@@ -204,7 +204,10 @@ def test_the_beach_defaults_resolve_per_scene(case, over, slip, current):
     sim = Simulation(builtin_spec(case, {"resolution.dx": 0.04, **over}))
     assert sim.no_slip is slip
     assert (sim.boundary.u_return < 0.0) is current and (sim.boundary.u_return == 0.0) is (not current)
-    assert sim.spec.numerics.wall_slip == over.get("numerics.wall_slip")  # the case keeps what was given
+    # the case holds the values that ran: what was given, else the scene's, resolved when it was built
+    num = sim.spec.numerics
+    assert num.wall_slip == over.get("numerics.wall_slip", "no_slip" if case == "paper-beach" else "free_slip")
+    assert num.return_current is over.get("numerics.return_current", case == "paper-beach")
 
 
 @pytest.mark.parametrize("theory,t", [("stokes2", 1.7), ("stokes2", 3.0), ("airy", 3.0), ("stream_function", 1.7)])

@@ -43,10 +43,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from engine.case import CaseSpec, layout
+from engine.case import BEACH_WALLS, CaseSpec, layout, scene_defaults
 from engine.diagnostics.snapshot import Snapshot
 from engine.kernels.forces import FLUID
-from engine.simulation import BEACH_NULL_DEFAULTS
 from engine.waves.stokes import G, eta_array, group_velocity, wavelength, wavenumber
 from validation import metrics
 
@@ -456,17 +455,21 @@ def noise_times(spec: CaseSpec) -> list[float]:
     return [D - span + (i + 1) * span / n for i in range(n)]
 
 
+# numerics fields resolved by scene that are not the walls' model: a beach's values do not fit a closed tank
+TANK_NOT_WALLS = tuple(k for k in scene_defaults("beach", "open_relaxation") if k not in BEACH_WALLS)
+
+
 def still_water_companion(spec: CaseSpec, duration: float | None = None) -> CaseSpec:
     """The floor's case: a closed still-water tank with the beach's depth, slope, dx, numerics and
     toe position (the wall stands where the open boundary was), carrying the beach's wave only for
     the noise band's width and the scale rho0 g H. Default duration: four wave periods.
 
-    The numerics fields that a null resolves by scene (no-slip slope, no-penetration rule, dry-ghost taper on
-    a beach) are written out with the beach's values, so the still-water scene runs the beach's wall model."""
+    The beach's spec holds its wall model as resolved by scene (no-slip slope, no-penetration rule, ghosts at
+    rest in continuity, dry-ghost taper), so the still-water scene runs it; the fields that concern the open
+    boundary and the guard's allowance go back to null and resolve for the closed tank."""
     lay = layout(spec)
     data = spec.model_dump(mode="json")
-    if spec.scene == "beach":
-        data["numerics"].update({k: v for k, v in BEACH_NULL_DEFAULTS.items() if data["numerics"].get(k) is None})
+    data["numerics"].update({k: None for k in TANK_NOT_WALLS})
     data.update({
         "name": f"{spec.name}-still"[:64],
         "scene": "still_water",

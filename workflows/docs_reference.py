@@ -36,8 +36,11 @@ _HEADER = """# Case spec reference
 A case is a mapping of these fields, in YAML (`wavetank run my_case.yaml`), JSON (`POST /api/runs`) or
 dotted overrides (`--set resolution.dx=0.02`). Unknown keys are refused with the closest valid key
 suggested; every value is checked before anything runs. `null` in a field that allows it means "pick by
-scene" or "off", as each description says. docs/howto/case-yaml.md shows how to write one; docs/method.md
-gives the measurement behind each default of `numerics`.
+scene" or "off", as each description says; a numerics field that picks by scene holds the scene's value
+once the case is read, so a run's case.yaml shows it. `numerics.experimental` holds options that are not
+supported, kept to reproduce docs/method.md's measurements: a run that sets one is warned.
+docs/howto/case-yaml.md shows how to write a case; docs/method.md gives the measurement behind each default
+of `numerics`.
 """
 
 

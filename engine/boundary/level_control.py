@@ -21,7 +21,7 @@ deficit per unit width
     e(t) = (M0 - <M>_T(t)) / rho0,     u_c = (2 e / tau + I / tau^2) / d,     I = integral of e dt,
 
 a PI law with critical damping for the closed loop de/dt = -d u_c + (drain), tau = N T
-(`numerics.level_control_periods` = N). <M>_T is the boxcar mean of the fluid mass in [0, length]
+(`numerics.experimental.level_control_periods` = N). <M>_T is the boxcar mean of the fluid mass in [0, length]
 over the last wave period (SAMPLES_PER_PERIOD samples), which removes the mass oscillation of the
 waves in the tank at the wave frequency and its harmonics; the control starts once a full period of
 samples is in. u_c changes only at sample times (piecewise constant), so resumed runs are exact.

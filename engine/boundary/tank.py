@@ -48,7 +48,7 @@ class WaveBoundary:
         self.sx, self.sz = sim.scene.sx, sim.scene.sz
         self.width = lay.open_width
         self.c_w = math.sqrt(sim.gravity * self.d)
-        self.pressure_mode = PRESSURE_MODES[spec.numerics.open_pressure]
+        self.pressure_mode = PRESSURE_MODES[spec.numerics.open_pressure_rule]
         # the particles the nodes fit: the fluid; for Orlanski's condition also the ghosts and the open
         # particles, so that the normal gradient spans the boundary and feels the open particles' own
         # pressure (fitted to the fluid alone it ignored them, and the fluid piling against the open
@@ -56,9 +56,9 @@ class WaveBoundary:
         self.node_kinds = (FLUID, WALL, OPEN) if self.pressure_mode == 0 else FLUID
         self.relax = lay.relaxation_length > 0
         self.relax_n = spec.numerics.relaxation_steps_per_period
-        n2 = spec.numerics.relaxation_outflow_steps_per_period
+        n2 = spec.numerics.experimental.relaxation_outflow_steps_per_period
         self.relax_n2 = self.relax_n if n2 is None else n2
-        self.refill = spec.numerics.open_creation == "refill"
+        self.refill = spec.numerics.experimental.open_creation == "refill"
         self.inflow = lay.inflow_open
         self.outflow = lay.outflow_open
         self.z_sites = outer_column_sites(self.d, w.height, self.sz)
@@ -93,9 +93,7 @@ class WaveBoundary:
         self._flows = np.zeros(4, dtype=np.int64)  # FluxBalance.flows when there is no balance
         # the refill's block radius (dx0), set each period by the flux balance when it is on
         self.balance = None
-        balance = spec.numerics.refill_balance
-        if balance is None:
-            balance = self.inflow and self.outflow
+        balance = spec.numerics.refill_balance  # resolved by scene with the spec (engine.case.scene_defaults)
         if self.refill and balance and (self.inflow or self.outflow):
             stokes = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) * w.period / (self.sx * self.sz)
             # it balances once the front has reached the outflow, which takes nothing out before
@@ -106,13 +104,13 @@ class WaveBoundary:
         # the mass enters at the boundary itself; a closed tank (relaxation_only) conserves its mass
         self.level = None
         self.u_in = self.u_out = 0.0  # uniform currents added to the prescribed velocity, +x
-        # the return current of a tank closed at the far end (numerics.return_current, null: on there),
+        # the return current of a tank closed at the far end (numerics.return_current, on there by default),
         # full value
         self.u_return = 0.0
         closed_far_end = bool(self.inflow) and not self.outflow
-        if closed_far_end and spec.numerics.return_current is not False:
+        if closed_far_end and spec.numerics.return_current:
             self.u_return = mass_transport_velocity(w.height, w.period, self.d, sim.gravity)
-        n_ctl = spec.numerics.level_control_periods
+        n_ctl = spec.numerics.experimental.level_control_periods
         if n_ctl is not None and (self.inflow or self.outflow):
             self.level = LevelControl(w.period, self.d, sim.rho0, n_ctl, sim.P.fluid_mass(0.0, lay.length))
         self._open_fields(0.0, 0.0)
@@ -172,9 +170,9 @@ class WaveBoundary:
         """Fill the free sites of each open zone's outer column (x = -W + dx0/2 at the inflow,
         length + W - dx0/2 at the outflow) up to dx0/2 below the theoretical surface there.
 
-        The paper's rule (`open_creation: clone`, _create) puts a new particle 4 dx0 out for each one
-        that enters the tank; in an oscillating flow most clones are carried back out and deleted,
-        and the zone empties: moving particles with the theory's (u, w) alone
+        The paper's rule (`numerics.experimental.open_creation: clone`, _create) puts a new particle
+        4 dx0 out for each one that enters the tank; in an oscillating flow most clones are carried back out
+        and deleted, and the zone empties: moving particles with the theory's (u, w) alone
         (paper-stokes, 12 periods, dx0 = 0.02 m) the inflow zone
         ended 39 % full and passed 8.6 particles per period into the tank against 22.8 through a zone
         too wide to empty; filling the outer sites kept it 104 % full and passed 23.2 (docs/method.md).

@@ -140,9 +140,9 @@ def fluid_rates(first, n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, n
 
     uvg, wvg: the ghosts' velocity in the viscous term (engine.kernels.ghosts.update_ghosts), indexed
     as u, w over the ghosts. ghost_tension False: a fluid-ghost pair's pressure sum P_i + P_g is taken
-    as max(P_i + P_g, 0), so a wall pushes and never pulls (numerics.ghost_tension). ghost_continuity_wall:
-    continuity takes a ghost's velocity as the wall's, zero, instead of its free-slip mirror velocity
-    (numerics.ghost_continuity)."""
+    as max(P_i + P_g, 0), so a wall pushes and never pulls (numerics.experimental.ghost_tension).
+    ghost_continuity_wall: continuity takes a ghost's velocity as the wall's, zero, instead of its free-slip
+    mirror velocity (numerics.ghost_continuity)."""
     _rate_pairs(n, bounds, x, z, u, w, rho, p, vol, kind, gradx, gradz, nbr, nnb, pair_off, pair_f, h, buf, uvg, wvg,
                 not ghost_tension, alpha * h * c0 * rho0, delta * h * c0, ghost_continuity_wall)
     _rate_finish(first, n, kind, rho, buf, gravity, ax, az, drho)

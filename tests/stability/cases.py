@@ -22,13 +22,13 @@ ONE_WAVELENGTH_TANK = {"tank.length": 2.05, "gauges": [{"name": "c", "x": 1.0}],
 LITERAL_BLEND = {"numerics.relaxation_steps_per_period": None}
 # the mean-level controller (engine/boundary/level_control.py) off, as by default: the drift cases
 # measure what the open boundary does without it
-NO_LEVEL_CONTROL = {"numerics.level_control_periods": None}
+NO_LEVEL_CONTROL = {"numerics.experimental.level_control_periods": None}
 # the paper's particle creation (a clone a zone width out per particle entering the tank; the default
 # refills the zone's outer column): the drift case measures the drain it causes
-CLONE_CREATION = {"numerics.open_creation": "clone"}
+CLONE_CREATION = {"numerics.experimental.open_creation": "clone"}
 # the open particles' pressure extrapolated from the nodes at the inflow too (the default takes the
 # theory's there): the drift case was measured with it
-EXTRAPOLATED_PRESSURE = {"numerics.open_pressure": "extrapolate"}
+EXTRAPOLATED_PRESSURE = {"numerics.experimental.open_pressure": "extrapolate"}
 
 
 @dataclass(frozen=True)

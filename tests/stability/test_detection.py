@@ -132,11 +132,14 @@ def test_an_escaped_particle_is_named_by_where_it_went():
 
 
 def test_escaped_particles_within_the_allowance_are_deleted_and_counted():
-    """numerics.lost_particles_allowed: one particle out of the box is deleted and reported, the run
-    goes on; one more than the allowance ends it as before."""
-    sim, res = _run_with(far_away, _still(duration=0.6, **{"numerics.lost_particles_allowed": 1}))
+    """numerics.lost_particles_fraction: with an allowance of one particle, one out of the box is deleted
+    and reported, the run goes on; one more than the allowance ends it as before."""
+    base = Simulation(_still())
+    mobile = base.n_initial - base.P.ng
+    one = {"numerics.lost_particles_fraction": 1.5 / mobile}  # int(1.5): one particle
+    sim, res = _run_with(far_away, _still(duration=0.6, **one))
     assert res.status == "completed", res.reason
-    assert res.extra["particles_lost"] == 1
+    assert res.extra["particles_lost"] == 1 and res.extra["particles_lost_allowed"] == 1
     assert sim.P.n - sim.P.ng == sim.n_initial - sim.P.ng - 1
 
     def two_away(s):
@@ -144,7 +147,7 @@ def test_escaped_particles_within_the_allowance_are_deleted_and_counted():
         P, idx = s.P, _fluid(s)
         P.x[idx[0]] = -1e3
 
-    _, res = _run_with(two_away, _still(duration=0.6, **{"numerics.lost_particles_allowed": 1}))
+    _, res = _run_with(two_away, _still(duration=0.6, **one))
     assert res.reason_code == "escaped_domain"
 
 
