@@ -76,18 +76,23 @@ def test_balance_skips_a_partial_first_period_and_round_trips():
 
 
 def test_engine_counts_the_flows_and_resumes_bit_for_bit(tmp_path):
-    """paper-stokes at dx0 = 0.04 m with a half-period ramp: the balance runs from 0.6 s (period ends
-    1.8 s and 3.0 s); its counts are the species changes at each boundary, and a checkpoint at 1.5 s
-    resumes to the same gauges and the same block radius."""
-    spec = builtin_spec("paper-stokes", {"resolution.dx": 0.04, "duration": 3.2, "wave.ramp_periods": 0.5,
-                                         "numerics.refill_balance": True})
+    """paper-stokes at dx0 = 0.04 m with a half-period ramp: the balance runs from the wave front's arrival
+    at the outflow (the ramp plus the group-velocity travel from R1), over two periods; its counts are the
+    species changes at each boundary, and a checkpoint between the period ends resumes to the same gauges
+    and the same block radius."""
+    over = {"resolution.dx": 0.04, "wave.ramp_periods": 0.5, "numerics.refill_balance": True}
+    probe = Simulation(builtin_spec("paper-stokes", {**over, "duration": 1.0}))
+    t0 = probe.boundary.balance.t_start
+    lay = probe.boundary.lay
+    assert t0 == pytest.approx(0.5 * T + (lay.length - lay.relaxation_length) * probe.boundary.front_inv_c)
+    spec = builtin_spec("paper-stokes", {**over, "duration": round(t0 + 2.2 * T, 3)})
     saved = {}
     sim = Simulation(spec)
-    sim.add_checkpointer(1.5, lambda s: saved.setdefault("state", state_dict(s)))
+    sim.add_checkpointer(t0 + 1.4 * T, lambda s: saved.setdefault("state", state_dict(s)))
     full = sim.run()
     assert full.status == "completed", full.reason
     hist = full.extra["refill_balance"]
-    assert [round(h["t"] / T, 6) for h in hist] == [1.5, 2.5]
+    assert [round((h["t"] - t0) / T, 2) for h in hist] == [1.0, 2.0]  # at the first step end past each
     assert all(R_MIN <= h["block"] <= R_MAX for h in hist)
     # the counts are whole particles of the right size: a period passes a few wave transports
     # (5.4 particles per period at this dx0) plus the oscillation's back and forth, not thousands

@@ -75,13 +75,16 @@ class WaveBoundary:
         # left-going wave of 17 % of the incident one until the front reached R2)
         self.front_x0 = lay.relaxation_length if self.relax else 0.0
         self.front_inv_c = 1.0 / group_velocity(w.period, self.d, sim.gravity) if self.outflow else 0.0
-        # Until the front arrives the inflow's Stokes transport M = g H^2 / (8 c) travels ahead of it as a
-        # free long wave (celerity sqrt(g d)), carried by a current M / d: R2 and the outflow pass that
-        # current from the long wave's arrival until the wave's own drift takes over, or they reflect it
-        # (measured: the level rose 10 mm and the mass 2 % without it)
+        # Until the front arrives the inflow's Stokes transport M = g H^2 / (8 c) runs ahead of it as a free
+        # long wave (celerity C_w = sqrt(g d)); mass across the front, which moves at c_g, gives its current
+        # M / d * C_w / (C_w - c_g). R2 and the outflow pass that current from the long wave's arrival until
+        # the wave's own drift takes over, or they reflect it (W3 at dx0 = 0.031 m: without it the level rose
+        # 10 mm and the mass 2 %; with M / d alone 6 mm and 1 %)
         self.u_front = 0.0
         if self.inflow and self.outflow and self.front_inv_c > 0.0:
-            self.u_front = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) / self.d
+            c_g = 1.0 / self.front_inv_c
+            self.u_front = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) / self.d \
+                * self.c_w / max(self.c_w - c_g, 0.1 * self.c_w)
         self.long_inv_c = 1.0 / self.c_w
         self.nodes = NeighborList(256, sim.nlist.nbr.shape[1])
         self.created = 0
