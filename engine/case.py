@@ -25,10 +25,12 @@ from pydantic import (
     Field,
     ValidationError,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
 from engine.kernels.smoothing import KERNEL_IDS, support_radius
+from engine.waves.irregular import COMPONENTS_MAX, COMPONENTS_MIN, F_MAX_FACTOR, F_MIN_FACTOR, N_DEFAULT, check_sea
 from engine.waves.stokes import G, check_wave, group_velocity, wavenumber
 from engine.waves.theory import resolve_theory
 
@@ -71,18 +73,145 @@ class _Strict(BaseModel):
         return data
 
 
-class WaveSpec(_Strict):
-    """The regular wave generated at the inflow (scenes wave_tank and beach; still_water ignores it)."""
+class TableComponent(_Strict):
+    """One component of a tabled sea (wave.spectrum: table)."""
 
-    theory: Literal["auto", "airy", "stokes2", "stream_function"] = Field(
+    frequency: PosFloat = Field(description="Frequency f in Hz.")
+    amplitude: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(description="Amplitude a in m.")
+    phase: FiniteFloat = Field(0.0, description="Phase phi in rad: the component is a cos(k x - 2 pi f t - phi).")
+
+
+# the WaveSpec fields each kind of wave reads; the others it refuses, and its dump leaves them out
+REGULAR_FIELDS = ("height", "period")
+IRREGULAR_FIELDS = ("spectrum", "hs", "tp", "gamma", "components", "seed", "f_min", "f_max", "table", "crest",
+                    "focus_x", "focus_t")
+SPECTRUM_FIELDS = {
+    "jonswap": ("hs", "tp", "gamma", "components", "seed", "f_min", "f_max"),
+    "pierson_moskowitz": ("hs", "tp", "components", "seed", "f_min", "f_max"),
+    "table": ("table",),
+    "focused": ("tp", "gamma", "components", "f_min", "f_max", "crest", "focus_x", "focus_t"),
+}
+SPECTRUM_REQUIRED = {"jonswap": ("hs", "tp"), "pierson_moskowitz": ("hs", "tp"), "table": ("table",),
+                     "focused": ("tp", "crest", "focus_x", "focus_t")}
+
+
+class WaveSpec(_Strict):
+    """The wave generated at the inflow (scenes wave_tank and beach; still_water ignores it): a regular wave
+    (height, period) or, with theory irregular, a sea of linear components (spectrum and its fields). An
+    irregular wave's height and period are set from it as the case is read, for what is sized on one wave
+    (the resolution checks on H/dx0, the tank's automatic and relaxation lengths, which take the peak
+    wavelength, the analysis windows): Hs and Tp (jonswap, pierson_moskowitz; for a table the Hs of its
+    amplitudes, 4 sqrt(sum a^2 / 2), and the period of its largest one), 2 crest and Tp for a focused group."""
+
+    theory: Literal["auto", "airy", "stokes2", "stream_function", "irregular"] = Field(
         "auto", description="Wave theory of the generated wave and of the gauges' reference: airy, stokes2, "
         "stream_function (Rienecker-Fenton), or auto: the lowest order within 1 % of H in surface and 0.25 % "
-        "in celerity of the stream function for this H, T, d (summary.json's wave_theory says which and why).")
-    height: PosFloat = Field(0.1, description="Wave height H, crest to trough, in m.")
-    period: PosFloat = Field(1.2, description="Wave period T in s.")
+        "in celerity of the stream function for this H, T, d (summary.json's wave_theory says which and why); "
+        "irregular: a linear sea or focused group of components (wave.spectrum), Wheeler-stretched.")
+    height: PosFloat = Field(0.1, description="Wave height H, crest to trough, in m (a regular wave; for an "
+                             "irregular one it is set from the sea, see above).")
+    period: PosFloat = Field(1.2, description="Wave period T in s (a regular wave; for an irregular one the "
+                             "peak period).")
     ramp_periods: Annotated[float, Field(ge=0, le=100, allow_inf_nan=False)] = Field(
-        2.0, description="The wave grows from still water over this many periods (a half-cosine ramp); "
-        "0 starts at full height.")
+        2.0, description="The wave grows from still water over this many periods (peak periods for a sea; a "
+        "half-cosine ramp); 0 starts at full height.")
+    spectrum: Literal["jonswap", "pierson_moskowitz", "table", "focused"] = Field(
+        "jonswap", description="theory irregular: jonswap (hs, tp, gamma) or pierson_moskowitz (hs, tp) "
+        "random-phase seas of `components` equal frequency bins; table: the components of wave.table; "
+        "focused: a NewWave group (Tromans et al. 1991) of the JONSWAP shape (gamma; 1 is the "
+        "Pierson-Moskowitz shape) whose crests meet at focus_x, focus_t.")
+    hs: PosFloat | None = Field(None, description="Significant wave height Hs = 4 sqrt(m0) in m (jonswap, "
+                                "pierson_moskowitz); at most Miche's limit at the peak, 0.142 tanh(k_p d) L_p.")
+    tp: PosFloat | None = Field(None, description="Peak period Tp in s (jonswap, pierson_moskowitz, focused).")
+    gamma: Annotated[float, Field(ge=1, le=20, allow_inf_nan=False)] = Field(
+        3.3, description="JONSWAP peak enhancement factor (jonswap, focused; 3.3 the mean of Hasselmann et al. "
+        "1973, 1 the Pierson-Moskowitz shape).")
+    components: Annotated[int, Field(ge=COMPONENTS_MIN, le=COMPONENTS_MAX)] = Field(
+        N_DEFAULT, description="Number of components, equal frequency bins over [f_min, f_max]; the sea "
+        "repeats after components / (f_max - f_min) s (80 Tp for 200 over the default band). Each relaxation "
+        "and open particle sums them all every step: the cost grows with them.")
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = Field(
+        0, description="Seed of the random phases (numpy's default_rng): the same seed gives the same sea.")
+    f_min: PosFloat | None = Field(None, description="Lower edge of the frequency band in Hz. null: 0.5 / Tp.")
+    f_max: PosFloat | None = Field(None, description="Upper edge of the frequency band in Hz. null: 3 / Tp.")
+    table: list[TableComponent] | None = Field(
+        None, min_length=COMPONENTS_MIN, max_length=COMPONENTS_MAX,
+        description="The components of spectrum table: frequency (Hz), amplitude (m), phase (rad).")
+    crest: PosFloat | None = Field(None, description="Linear crest amplitude A in m of a focused group at its "
+                                   "focus (the sum of the component amplitudes).")
+    focus_x: FiniteFloat | None = Field(None, description="Where a focused group's crests meet, x in m; in the "
+                                        "fluid zone.")
+    focus_t: FiniteFloat | None = Field(
+        None, description="When a focused group's crests meet, t in s; at least the ramp plus the travel from "
+        "x = 0 to focus_x at the peak's group velocity plus one Tp, so the group leaves the boundary ramped up.")
+
+    @property
+    def irregular(self) -> bool:
+        return self.theory == "irregular"
+
+    @model_serializer(mode="wrap")
+    def _dump_what_is_read(self, handler):
+        """The fields this kind of wave reads: a regular wave's dump (and store key) is what it was before
+        irregular seas; an irregular one's leaves out the height and period set from it."""
+        data = handler(self)
+        drop = (REGULAR_FIELDS + tuple(f for f in IRREGULAR_FIELDS if f not in ("spectrum",)
+                                       + SPECTRUM_FIELDS[self.spectrum])) if self.irregular else IRREGULAR_FIELDS
+        return {k: v for k, v in data.items() if k not in drop}
+
+    @model_validator(mode="after")
+    def _fields_of_the_kind(self) -> "WaveSpec":
+        given = self.model_fields_set
+        fields = type(self).model_fields
+
+        def differs(name):  # given at another value than the default (a null clears an optional one)
+            return name in given and getattr(self, name) != fields[name].default
+
+        if not self.irregular:
+            for name in IRREGULAR_FIELDS:
+                if differs(name):
+                    raise ValueError(f"wave.{name}: only for theory irregular (this wave is {self.theory})")
+            return self
+        for name in REGULAR_FIELDS:
+            if name in given:
+                raise ValueError(f"wave.{name}: an irregular wave's {name} is set from the sea "
+                                 f"({'hs' if name == 'height' else 'tp'}, table or crest); leave it out")
+        used = SPECTRUM_FIELDS[self.spectrum]
+        for name in IRREGULAR_FIELDS:
+            if name != "spectrum" and name not in used and differs(name):
+                raise ValueError(f"wave.{name}: not read by spectrum {self.spectrum} (it reads "
+                                 f"{', '.join(used)})")
+        for name in SPECTRUM_REQUIRED[self.spectrum]:
+            if getattr(self, name) is None:
+                raise ValueError(f"wave.{name}: required for spectrum {self.spectrum}")
+        if self.spectrum == "table" and not any(c.amplitude > 0.0 for c in self.table):
+            raise ValueError("wave.table: every amplitude is 0; a sea needs one above 0")
+        if self.spectrum != "table":
+            fp = 1.0 / self.tp
+            lo = F_MIN_FACTOR * fp if self.f_min is None else self.f_min
+            hi = F_MAX_FACTOR * fp if self.f_max is None else self.f_max
+            if not lo < fp < hi:
+                name = "f_min" if lo >= fp else "f_max"
+                raise ValueError(f"wave.{name}: the band [{lo:.4g}, {hi:.4g}] Hz must hold the peak 1/tp = "
+                                 f"{fp:.4g} Hz")
+        # set past the frozen model's guard, as it is being built: what is sized on one wave reads these
+        object.__setattr__(self, "height", self.design_height())
+        object.__setattr__(self, "period", self.design_period())
+        return self
+
+    def design_height(self) -> float:
+        """The height an irregular wave is sized by (m): Hs, the table's Hs, or 2 crest of a focused group
+        (its crest-to-trough scale at the focus, an upper bound: a NewWave's troughs are shallower)."""
+        if self.spectrum == "table":
+            return 4.0 * math.sqrt(0.5 * sum(c.amplitude ** 2 for c in self.table))
+        if self.spectrum == "focused":
+            return 2.0 * self.crest
+        return float(self.hs)
+
+    def design_period(self) -> float:
+        """The period an irregular wave is sized by (s): Tp, or the period of a table's largest amplitude."""
+        if self.spectrum == "table":
+            return 1.0 / max(self.table, key=lambda c: c.amplitude).frequency
+        return float(self.tp)
 
 
 class TankSpec(_Strict):
@@ -373,11 +502,14 @@ class CaseSpec(_Strict):
                     f"resolution.dx: {dx} m gives wave.height/dx = {H / dx:.1f}; need >= {MIN_HEIGHT_OVER_DX:g} "
                     f"(>= {GOOD_HEIGHT_OVER_DX:g} for accuracy; use dx <= {H / GOOD_HEIGHT_OVER_DX:g})"
                 )
-            try:
-                theory = resolve_theory(self.wave.theory, H, self.wave.period, d)
-                check_wave(H, self.wave.period, d, theory, self.allow_outside_validity)
-            except ValueError as e:
-                raise ValueError(f"wave: {e}") from None
+            if self.wave.irregular:
+                _check_irregular(self.wave, d)
+            else:
+                try:
+                    theory = resolve_theory(self.wave.theory, H, self.wave.period, d)
+                    check_wave(H, self.wave.period, d, theory, self.allow_outside_validity)
+                except ValueError as e:
+                    raise ValueError(f"wave: {e}") from None
         if self.scene == "beach" and self.beach is None:
             raise ValueError("beach: required for scene 'beach' (e.g. {slope: 0.1667, toe_distance: 1.0})")
         if self.scene == "beach" and self.boundary == "relaxation_only":
@@ -385,6 +517,8 @@ class CaseSpec(_Strict):
         if self.scene == "still_water" and (self.tank.length is None):
             raise ValueError("tank.length: a still-water tank needs a length in m")
         lay = layout(self)
+        if self.scene != "still_water" and self.wave.irregular and self.wave.spectrum == "focused":
+            _check_focus(self, lay)
         for gauge in self.gauges:
             if not (lay.fluid_x0 - 1e-9 <= gauge.x <= lay.fluid_x1 + 1e-9):
                 raise ValueError(
@@ -418,6 +552,36 @@ class CaseSpec(_Strict):
         fill = {k: v for k, v in scene_defaults(self.scene, self.boundary).items() if getattr(num, k) is None}
         if fill:  # validated like a given value; set past the frozen model's guard, as it is being built
             object.__setattr__(self, "numerics", type(num).model_validate({**num.model_dump(), **fill}))
+
+
+def _check_irregular(w: WaveSpec, depth: float) -> None:
+    """Refuse a sea that breaks at its peak (Miche at Tp, engine.waves.irregular.check_sea), naming the
+    field that sets its height: wave.hs, wave.crest (2 crest) or wave.table (its Hs)."""
+    name = {"table": "table", "focused": "crest"}.get(w.spectrum, "hs")
+    try:
+        check_sea(w.height, w.period, depth)
+    except ValueError as e:
+        what = {"table": "the table's Hs", "crest": "2 crest"}.get(name)
+        raise ValueError(f"wave.{name}: {str(e).removeprefix('hs: ')}" + (f" (with Hs = {what})" if what else "")) \
+            from None
+
+
+def focus_earliest(spec: CaseSpec) -> float:
+    """The earliest focus_t (s) of a focused group: the ramp, the travel from x = 0 to focus_x at the peak's
+    group velocity, and one Tp, so the group's energetic part leaves the boundary at full height."""
+    w = spec.wave
+    return w.ramp_periods * w.period + max(w.focus_x, 0.0) / group_velocity(w.period, spec.water_depth) + w.period
+
+
+def _check_focus(spec: CaseSpec, lay: "Layout") -> None:
+    w = spec.wave
+    if not (lay.fluid_x0 - 1e-9 <= w.focus_x <= lay.fluid_x1 + 1e-9):
+        raise ValueError(f"wave.focus_x: {w.focus_x} m is outside the fluid zone [{lay.fluid_x0:.4g}, "
+                         f"{lay.fluid_x1:.4g}] m")
+    t_min = focus_earliest(spec)
+    if w.focus_t < t_min:
+        raise ValueError(f"wave.focus_t: {w.focus_t} s is before {t_min:.3f} s, the ramp plus the peak's "
+                         f"travel to focus_x plus one Tp")
 
 
 MIN_ANALYSED_PERIODS = 2  # the analysis needs this many wave periods in a gauge's window for a result
@@ -471,9 +635,16 @@ def case_warnings(spec: CaseSpec) -> list[str]:
         if ratio < GOOD_HEIGHT_OVER_DX:
             out.append(f"wave.height/dx = {ratio:.1f} < {GOOD_HEIGHT_OVER_DX:g}: coarse, expect a large amplitude error")
         w = spec.wave
-        out += check_wave(w.height, w.period, spec.water_depth,
-                          resolve_theory(w.theory, w.height, w.period, spec.water_depth), spec.allow_outside_validity)
+        if not w.irregular:
+            out += check_wave(w.height, w.period, spec.water_depth,
+                              resolve_theory(w.theory, w.height, w.period, spec.water_depth),
+                              spec.allow_outside_validity)
     return out
+
+
+SEA_MAX_HEIGHT_OVER_HS = 2.0
+"""The largest wave of a sea over Hs, for its flow speed: Rayleigh-distributed heights give a most probable
+maximum of sqrt(ln N / 2) Hs over N waves (Longuet-Higgins 1952), 1.86 for N = 1000, rounded up."""
 
 
 def expected_max_speed(spec: CaseSpec) -> float:
@@ -481,6 +652,8 @@ def expected_max_speed(spec: CaseSpec) -> float:
     if spec.scene == "still_water":
         return 0.0
     d, H, T = spec.water_depth, spec.wave.height, spec.wave.period
+    if spec.wave.irregular and spec.wave.spectrum != "focused":
+        H *= SEA_MAX_HEIGHT_OVER_HS
     kd = wavenumber(T, d) * d
     orbital = math.pi * H / T / math.tanh(kd)
     if spec.scene == "beach":
