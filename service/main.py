@@ -124,6 +124,7 @@ def create_app(settings: Settings | None = None, *, client: Any = None, start_ru
             yield
         finally:
             runner.stop(timeout=settings.shutdown_timeout_s)
+            registry.close()
             os.umask(old_umask)
             log.info("wavetank stopped")
 

@@ -8,7 +8,9 @@ can never finish a run twice (`completions` counts the transitions to a finished
 result and is 1 at most).
 
 The file is in WAL mode (readers never block the job runner's writes) with
-synchronous=FULL: a 202 answer means the row is on disk.
+synchronous=FULL: a 202 answer means the row is on disk. Each write opens its own
+connection; reads reuse a small pool of connections (in autocommit, each SELECT
+sees the latest commit), since opening one costs more than the read.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import json
 import os
 import sqlite3
+import threading
 import time
 import uuid
 from contextlib import contextmanager
@@ -28,6 +31,15 @@ ACTIVE = ("queued", "running")
 FINISHED = ("completed", "diverged")  # a result is in the store
 TERMINAL = ("completed", "diverged", "failed", "cancelled")
 STUDY_STATUSES = ("queued", "running", "completed", "failed", "cancelled")
+
+READ_POOL = 16  # idle read connections kept open at most (one per concurrent reader is enough)
+DX_CACHE = 10_000  # runs whose dx0 a listing remembers (a run's spec never changes)
+_UNKNOWN = object()
+# What a run listing shows of a row: everything but the spec, and the summary of a finished run only.
+_PAGE_COLUMNS = ("id, created_at, updated_at, status, case_name, store_key, duration, particles_est, study_id,"
+                 " sim_time, progress, submissions, failures, executions, cancel_requested, reason,"
+                 " started_at, finished_at,"
+                 " CASE WHEN status IN ('completed', 'diverged') THEN summary_json END AS summary_json")
 
 SCHEMA_VERSION = 2  # the schema below; MIGRATIONS take an older registry up to it
 
@@ -176,10 +188,27 @@ class NewRun:
     particles_est: int = 0
 
 
+def _run_filter(status: str | None, study_id: str | None) -> tuple[str, list, str]:
+    """The WHERE clause, its arguments and the ORDER BY of a run listing: newest first, a study's in its order."""
+    where, args = [], []
+    if status is not None:
+        where.append("status = ?")
+        args.append(status)
+    if study_id is not None:
+        where.append("study_id = ?")
+        args.append(study_id)
+    clause = f"WHERE {' AND '.join(where)}" if where else ""
+    order = "study_index ASC" if study_id is not None else "created_at DESC, rowid DESC"
+    return clause, args, order
+
+
 class Registry:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._pool: list[sqlite3.Connection] = []
+        self._pool_lock = threading.Lock()
+        self._dx: dict[str, float | None] = {}
         conn = self._connect()
         try:
             conn.execute("PRAGMA journal_mode=WAL")  # persistent: stored in the file
@@ -246,10 +275,32 @@ class Registry:
 
     @contextmanager
     def read(self) -> Iterator[sqlite3.Connection]:
-        conn = self._connect()
+        """A connection for reads, taken from the pool (or opened) and put back after; autocommit, so nothing
+        stays open between statements. One that failed is closed, not put back."""
+        with self._pool_lock:
+            conn = self._pool.pop() if self._pool else None
+        if conn is None:
+            conn = self._connect()
         try:
             yield conn
-        finally:
+        except BaseException:
+            conn.close()
+            raise
+        if conn.in_transaction:  # a read left a transaction open: it must not reach the next reader
+            conn.close()
+            return
+        with self._pool_lock:
+            if len(self._pool) < READ_POOL:
+                self._pool.append(conn)
+                conn = None
+        if conn is not None:
+            conn.close()
+
+    def close(self) -> None:
+        """Close the pooled read connections (a later read opens new ones)."""
+        with self._pool_lock:
+            pool, self._pool = self._pool, []
+        for conn in pool:
             conn.close()
 
     def journal_mode(self) -> str:
@@ -290,20 +341,39 @@ class Registry:
 
     def list_runs(self, limit: int = 50, offset: int = 0, status: str | None = None,
                   study_id: str | None = None) -> tuple[list[RunRecord], int]:
-        where, args = [], []
-        if status is not None:
-            where.append("status = ?")
-            args.append(status)
-        if study_id is not None:
-            where.append("study_id = ?")
-            args.append(study_id)
-        clause = f"WHERE {' AND '.join(where)}" if where else ""
-        order = "study_index ASC" if study_id is not None else "created_at DESC, rowid DESC"
+        clause, args, order = _run_filter(status, study_id)
         with self.read() as c:
             total = c.execute(f"SELECT COUNT(*) FROM runs {clause}", args).fetchone()[0]
             rows = c.execute(f"SELECT * FROM runs {clause} ORDER BY {order} LIMIT ? OFFSET ?",
                              [*args, int(limit), int(offset)]).fetchall()
         return [RunRecord.from_row(r) for r in rows], total
+
+    def run_page(self, limit: int = 50, offset: int = 0, status: str | None = None,
+                 study_id: str | None = None) -> tuple[list[dict], int]:
+        """list_runs for a listing, as plain dicts: every column but spec_json, whose resolution.dx alone is
+        given (`dx`), and `summary` parsed for a finished run (None otherwise). The spec is read and parsed
+        once per run (it never changes), not on every page."""
+        clause, args, order = _run_filter(status, study_id)
+        with self.read() as c:
+            total = c.execute(f"SELECT COUNT(*) FROM runs {clause}", args).fetchone()[0]
+            rows = [dict(r) for r in c.execute(f"SELECT {_PAGE_COLUMNS} FROM runs {clause} ORDER BY {order}"
+                                               " LIMIT ? OFFSET ?", [*args, int(limit), int(offset)])]
+            dx = {r["id"]: self._dx.get(r["id"], _UNKNOWN) for r in rows}
+            missing = [rid for rid, v in dx.items() if v is _UNKNOWN]
+            if missing:
+                found = {rid: (json.loads(spec).get("resolution") or {}).get("dx") for rid, spec in c.execute(
+                    f"SELECT id, spec_json FROM runs WHERE id IN ({', '.join('?' for _ in missing)})", missing)}
+                if len(self._dx) + len(found) > DX_CACHE:
+                    self._dx.clear()
+                self._dx.update(found)
+                dx.update(found)
+        for r in rows:
+            s = r.pop("summary_json")
+            r["summary"] = json.loads(s) if s else None
+            r["cancel_requested"] = bool(r["cancel_requested"])
+            v = dx[r["id"]]
+            r["dx"] = None if v is _UNKNOWN else v  # deleted between the two queries
+        return rows, total
 
     def active_runs(self) -> list[RunRecord]:
         """Queued and running runs, oldest first (the order they are submitted in)."""

@@ -35,20 +35,22 @@ _UNKNOWN_KEY = re.compile(r"^unknown key '([^']{1,64})'")
 
 
 # ------------------------------------------------------------------ app state
+# The dependencies that only look something up are `async def`: FastAPI runs a plain `def` dependency in its
+# threadpool, one thread hand-off per dependency and request, which costs far more than the lookup.
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_registry(request: Request) -> Registry:
+async def get_registry(request: Request) -> Registry:
     return request.app.state.registry
 
 
-def get_store(request: Request) -> Store:
+async def get_store(request: Request) -> Store:
     return request.app.state.store
 
 
-def get_runner(request: Request) -> JobRunner:
+async def get_runner(request: Request) -> JobRunner:
     return request.app.state.runner
 
 
@@ -60,7 +62,7 @@ RunnerDep = Annotated[JobRunner, Depends(get_runner)]
 
 # ------------------------------------------------------------------ auth
 
-def require_token(request: Request, settings: SettingsDep) -> None:
+async def require_token(request: Request, settings: SettingsDep) -> None:
     """Write endpoints: `Authorization: Bearer <token>` when a token is configured (constant-time compare)."""
     expected = settings.token_value()
     if expected is None:
@@ -76,7 +78,7 @@ def require_token(request: Request, settings: SettingsDep) -> None:
 AuthDep = Depends(require_token)
 
 
-def client_id(request: Request) -> str:
+async def client_id(request: Request) -> str:
     """Who a request counts against for the per-client queue limit: its peer address."""
     return request.client.host if request.client is not None else "unknown"
 
@@ -223,8 +225,8 @@ class Page:
     offset: int
 
 
-def pagination(limit: Annotated[int, Query(ge=1, le=500, description="items per page")] = 50,
-               offset: Annotated[int, Query(ge=0, le=1_000_000_000, description="items to skip")] = 0) -> Page:
+async def pagination(limit: Annotated[int, Query(ge=1, le=500, description="items per page")] = 50,
+                     offset: Annotated[int, Query(ge=0, le=1_000_000_000, description="items to skip")] = 0) -> Page:
     return Page(limit, offset)
 
 

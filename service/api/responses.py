@@ -1,4 +1,5 @@
-"""JSON responses that render whatever a client sent: `SafeJSONResponse` and `clean_text`.
+"""JSON responses that render whatever a client sent: `SafeJSONResponse` and `clean_text`;
+`FiniteJSONResponse` for answers built without their response model.
 
 An error answer echoes the client's keys and values (`loc`, `msg`). JSON parsed from
 `"\\ud800"` holds a lone surrogate, which UTF-8 cannot encode; rendering it raised
@@ -9,6 +10,7 @@ through `clean_text` when the plain rendering fails.
 from __future__ import annotations
 
 import json
+import math
 from typing import Any
 
 from fastapi.responses import JSONResponse
@@ -44,3 +46,25 @@ class SafeJSONResponse(JSONResponse):
         except UnicodeEncodeError:
             return json.dumps(clean(content), ensure_ascii=False, allow_nan=False,
                               separators=(",", ":")).encode("utf-8")
+
+
+def finite(value: Any) -> Any:
+    """value with every NaN and +-Infinity in it as None, as a response model writes them in JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite(v) for v in value]
+    return value
+
+
+class FiniteJSONResponse(SafeJSONResponse):
+    """SafeJSONResponse for content that did not go through a response model: a non-finite float is written
+    as null, as the model would, instead of failing (the content is walked only when one is there)."""
+
+    def render(self, content: Any) -> bytes:
+        try:
+            return super().render(content)
+        except ValueError:  # allow_nan=False refused a NaN or an infinity
+            return super().render(finite(content))

@@ -7,6 +7,7 @@ import threading
 import time
 
 from fastapi import APIRouter
+from starlette.concurrency import run_in_threadpool
 
 import engine
 from service.api.deps import RunnerDep, SettingsDep, StoreDep
@@ -18,13 +19,18 @@ _usage: dict = {}
 _usage_lock = threading.Lock()
 
 
+def _cached_usage(store) -> dict | None:
+    with _usage_lock:
+        hit = _usage.get(str(store.root))
+    return hit[1] if hit is not None and time.monotonic() - hit[0] < USAGE_TTL_S else None
+
+
 def store_usage(store, data_dir) -> dict:
     """{"store_bytes", "runs", "tmp_bytes", "free_bytes"}, cached for USAGE_TTL_S."""
     key = str(store.root)
-    with _usage_lock:
-        hit = _usage.get(key)
-        if hit is not None and time.monotonic() - hit[0] < USAGE_TTL_S:
-            return hit[1]
+    hit = _cached_usage(store)
+    if hit is not None:
+        return hit
     u = store.usage()
     try:
         free = shutil.disk_usage(data_dir).free
@@ -43,10 +49,14 @@ def forget_usage() -> None:
 
 
 @router.get("/health")
-def health(runner: RunnerDep, store: StoreDep, settings: SettingsDep) -> dict:
+async def health(runner: RunnerDep, store: StoreDep, settings: SettingsDep) -> dict:
     """`{"status": "ok", "workers": N, "version": ..., "dask": ..., "disk": {...}}`.
 
     `dask` says whether the cluster is connected; `disk` is the store's use in bytes (results and temporary
     files, counted at most every 30 s) and the space left on the data directory's file system."""
+    # Answered on the event loop (it is polled, and reads only memory); the store is walked in a thread.
+    disk = _cached_usage(store)
+    if disk is None:
+        disk = await run_in_threadpool(store_usage, store, settings.data_dir)
     return {"status": "ok", "workers": runner.workers, "version": engine.__version__, "dask": runner.dask_state,
-            "disk": store_usage(store, settings.data_dir)}
+            "disk": disk}

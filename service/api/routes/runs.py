@@ -11,16 +11,19 @@ import asyncio
 import datetime as dt
 import math
 import re
+from functools import lru_cache
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import FileResponse, JSONResponse
 from pydantic import BaseModel, Field
+from starlette.concurrency import run_in_threadpool
 
 from service.api.deps import (
     AuthDep,
     ClientIdDep,
     JsonBody,
+    Page,
     PageDep,
     RegistryDep,
     RunnerDep,
@@ -29,6 +32,7 @@ from service.api.deps import (
     spec_from_body,
     too_many_queued,
 )
+from service.api.responses import FiniteJSONResponse
 from service.registry import ACTIVE, FINISHED, RUN_STATUSES, NewRun, Registry, RunRecord
 from workflows.store import Store
 
@@ -94,21 +98,36 @@ class RunList(BaseModel):
     offset: int
 
 
+@lru_cache(maxsize=4096)  # a listing formats the same few timestamps on every poll
 def iso(t: float | None) -> str | None:
     if t is None:
         return None
     return dt.datetime.fromtimestamp(t, dt.timezone.utc).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
+def _float(x: float | None) -> float | None:
+    return None if x is None else float(x)
+
+
+def run_json(r: dict, with_spec: bool = False) -> dict:
+    """What RunPublic answers for a run, built without the model: r is a RunRecord's fields (vars(record)) or
+    an item of Registry.run_page (its `dx` given instead of the `spec`). The keys are the model's, in its
+    order, and the values its JSON values; a NaN or infinity is left for FiniteJSONResponse to write as null."""
+    spec = r.get("spec")
+    dx = r["dx"] if "dx" in r else (spec.get("resolution") or {}).get("dx")
+    return {"id": r["id"], "status": r["status"], "case": r["case_name"], "key": r["store_key"],
+            "created_at": iso(r["created_at"]), "updated_at": iso(r["updated_at"]),
+            "started_at": iso(r["started_at"]), "finished_at": iso(r["finished_at"]),
+            "progress": round(float(r["progress"]), 4), "sim_time": float(r["sim_time"]),
+            "duration": float(r["duration"]), "dx": _float(dx), "particles_est": r["particles_est"],
+            "attempts": max(r["submissions"], r["executions"]), "failures": r["failures"],
+            "cancel_requested": bool(r["cancel_requested"]), "reason": r["reason"], "study_id": r["study_id"],
+            "summary": r["summary"] if r["status"] in FINISHED else None,
+            "spec": spec if with_spec else None}
+
+
 def run_public(r: RunRecord, with_spec: bool = False) -> RunPublic:
-    return RunPublic(
-        id=r.id, status=r.status, case=r.case_name, key=r.store_key, created_at=iso(r.created_at),
-        updated_at=iso(r.updated_at), started_at=iso(r.started_at), finished_at=iso(r.finished_at),
-        progress=round(r.progress, 4), sim_time=r.sim_time, duration=r.duration,
-        dx=(r.spec.get("resolution") or {}).get("dx"), particles_est=r.particles_est,
-        attempts=max(r.submissions, r.executions), failures=r.failures, cancel_requested=r.cancel_requested, reason=r.reason,
-        study_id=r.study_id, summary=r.summary if r.status in FINISHED else None,
-        spec=r.spec if with_spec else None)
+    return RunPublic.model_validate(run_json(vars(r), with_spec))
 
 
 def spec_warnings(spec) -> list[str]:
@@ -162,19 +181,32 @@ def create_run(body: JsonBody, settings: SettingsDep, registry: RegistryDep, sto
     return {"id": rec.id, "status": rec.status, "url": f"/api/runs/{rec.id}", "warnings": spec_warnings(spec)}
 
 
+# The two reads that clients poll are answered on the event loop and build their model's JSON directly
+# (run_json): a run is one indexed read on a pooled connection (WAL: readers never wait for the writer),
+# cheaper than the thread hand-offs of a sync endpoint and of validating the answer against the model.
+INLINE_PAGE = 50  # a longer page is built in the threadpool, so that other requests are answered meanwhile
+
+
+def _run_list(registry: Registry, page: Page, status: str | None, study_id: str | None) -> FiniteJSONResponse:
+    rows, total = registry.run_page(page.limit, page.offset, status=status, study_id=study_id)
+    return FiniteJSONResponse({"items": [run_json(r) for r in rows], "total": total, "limit": page.limit,
+                               "offset": page.offset})
+
+
 @router.get("", response_model=RunList)
-def list_runs(page: PageDep, registry: RegistryDep,
-              status: str | None = Query(None, pattern="^(" + "|".join(RUN_STATUSES) + ")$"),
-              study_id: str | None = Query(None, pattern="^[0-9a-f]{32}$")) -> dict:
+async def list_runs(page: PageDep, registry: RegistryDep,
+                    status: str | None = Query(None, pattern="^(" + "|".join(RUN_STATUSES) + ")$"),
+                    study_id: str | None = Query(None, pattern="^[0-9a-f]{32}$")) -> FiniteJSONResponse:
     """Runs, newest first (filter by status or study)."""
-    runs, total = registry.list_runs(page.limit, page.offset, status=status, study_id=study_id)
-    return {"items": [run_public(r) for r in runs], "total": total, "limit": page.limit, "offset": page.offset}
+    if page.limit <= INLINE_PAGE:
+        return _run_list(registry, page, status, study_id)
+    return await run_in_threadpool(_run_list, registry, page, status, study_id)
 
 
 @router.get("/{run_id}", response_model=RunPublic, responses={404: {"description": "no such run"}})
-def get_run(run_id: str, registry: RegistryDep) -> RunPublic:
+async def get_run(run_id: str, registry: RegistryDep) -> FiniteJSONResponse:
     """Status, progress (simulated time / duration), and the summary once done; with the resolved spec."""
-    return run_public(find_run(registry, run_id), with_spec=True)
+    return FiniteJSONResponse(run_json(vars(find_run(registry, run_id)), with_spec=True))
 
 
 @router.get("/{run_id}/gauges.nc", response_class=FileResponse,
