@@ -134,8 +134,9 @@ def set_open_particles(idx, x, z, u, w, p, rho, w_node, p_node, dpdx_node, dpdz_
                        t, dt, c_w, rho0, c0, gravity, pressure_mode,
                        height, period, depth, k, order, t_ramp, coeffs, x_mid=0.0, u_in=0.0, u_out=0.0,
                        z_bottom_row=-math.inf, front_x0=0.0, front_inv_c=0.0):
-    """u from theory, plus a uniform current (u_in at x < x_mid, u_out beyond: the mean-level control
-    of engine.boundary.level_control); w from the node; rho from the equation of state; P by
+    """u from theory (a regular wave or an irregular sea: engine.waves.theory.wave_tuple), plus a uniform
+    current (u_in at x < x_mid, u_out beyond: the mean-level control of engine.boundary.level_control); w
+    from the node; rho from the equation of state; P by
     mode 0: Orlanski's radiation condition (method.md section 4) on the deviation from the incident
             wave, with the boundary's outward normal (_radiated_deviation);
     mode 1: first-order extrapolation from the node, P = P_node + grad P_node . (r - r_node)

@@ -70,7 +70,7 @@ def relax_zone(first, n, kind, x, z, u, t, x_edge, length, direction, wave_targe
 
     direction = +1 for R1 (the zone lies at x < x_edge), -1 for R2 (x > x_edge).
     wave_target: 1 blends towards the incident wave, 0 towards still water.
-    height .. coeffs: the wave (engine.waves.theory.wave_tuple).
+    height .. coeffs: the wave (engine.waves.theory.wave_tuple): a regular wave or an irregular sea.
     wall_taper > 0: a wall stands at the zone's outer end (relaxation_only); the target
     velocity is tapered linearly to zero over that distance from it, or it would drive
     particles through the wall.

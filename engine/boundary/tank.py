@@ -22,8 +22,8 @@ from engine.boundary.level_control import LevelControl
 from engine.boundary.relaxation import relax_zone
 from engine.kernels.forces import DEAD, FLUID, OPEN, WALL
 from engine.neighbors import NeighborList
-from engine.waves.stokes import group_velocity, mass_transport_velocity, ramp, stokes_volume_flux
-from engine.waves.theory import front_ramp, wave_eta_r, wave_tuple
+from engine.waves.stokes import group_velocity, ramp
+from engine.waves.theory import front_ramp, volume_flux, wave_eta_r, wave_tuple
 
 BETA = 3.5
 REFILL_BLOCK = 0.9  # the refill: a site is free when no particle lies within this many dx0
@@ -42,6 +42,9 @@ class WaveBoundary:
         # (H, T, d, k, order, t_ramp, coeffs): k is the theory's own (the stream function's is not the linear one)
         self.wave = wave_tuple(w, self.d, sim.gravity)
         self.k = self.wave[3]
+        # the wave's mean Stokes transport (m^2/s): g H^2 / (8 c), or a sea's sum over its components; the
+        # refill's balance, the return current and the long-wave current ahead of the front carry it
+        self.transport = volume_flux(self.wave, sim.gravity)
         self.dx = sim.scene.dx
         # the refill and the top layers follow the scene's lattice, whose vertical spacing fills the depth
         # with whole layers (sz = d / round(d / dx0)): new particles sit and weigh as the lattice's do
@@ -83,8 +86,7 @@ class WaveBoundary:
         self.u_front = 0.0
         if self.inflow and self.outflow and self.front_inv_c > 0.0:
             c_g = 1.0 / self.front_inv_c
-            self.u_front = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) / self.d \
-                * self.c_w / max(self.c_w - c_g, 0.1 * self.c_w)
+            self.u_front = self.transport / self.d * self.c_w / max(self.c_w - c_g, 0.1 * self.c_w)
         self.long_inv_c = 1.0 / self.c_w
         self.nodes = NeighborList(256, sim.nlist.nbr.shape[1])
         self.created = 0
@@ -98,7 +100,7 @@ class WaveBoundary:
         self.balance = None
         balance = spec.numerics.refill_balance  # resolved by scene with the spec (engine.case.scene_defaults)
         if self.refill and balance and (self.inflow or self.outflow):
-            stokes = stokes_volume_flux(w.height, w.period, self.d, sim.gravity) * w.period / (self.sx * self.sz)
+            stokes = self.transport * w.period / (self.sx * self.sz)
             # it balances once the front has reached the outflow, which takes nothing out before
             t_start = w.ramp_periods * w.period + max(lay.length - self.front_x0, 0.0) * self.front_inv_c
             self.balance = FluxBalance(w.period, t_start, stokes, REFILL_BLOCK)
@@ -112,7 +114,7 @@ class WaveBoundary:
         self.u_return = 0.0
         closed_far_end = bool(self.inflow) and not self.outflow
         if closed_far_end and spec.numerics.return_current:
-            self.u_return = mass_transport_velocity(w.height, w.period, self.d, sim.gravity)
+            self.u_return = -self.transport / self.d  # the current that carries it back (engine.waves.stokes)
         n_ctl = spec.numerics.experimental.level_control_periods
         if n_ctl is not None and (self.inflow or self.outflow):
             self.level = LevelControl(w.period, self.d, sim.rho0, n_ctl, sim.P.fluid_mass(0.0, lay.length))

@@ -312,6 +312,20 @@ def table_components(freq, amp, phase, depth, g=G):
     return _make(f, a, p, depth, g)
 
 
+def sea_volume_flux(omega, k, amp, g=G):
+    """A sea's mean (Stokes) volume flux M in m^2/s per metre of crest, the sum of its components':
+
+        M = sum_i g a_i^2 / (2 c_i),   c_i = omega_i / k_i,
+
+    each component's E_i / (rho c_i) with E_i = rho g a_i^2 / 2 (Longuet-Higgins & Stewart 1964; a regular
+    wave's g H^2 / (8 c) for a_i = H / 2). At second order the cross terms of distinct components average to
+    zero over a record much longer than 1 / (f_i - f_j), so the sum holds for the mean transport."""
+    omega = np.asarray(omega, dtype=np.float64)
+    k = np.asarray(k, dtype=np.float64)
+    amp = np.asarray(amp, dtype=np.float64)
+    return float(np.sum(g * amp ** 2 * k / (2.0 * omega)))
+
+
 # ---------------------------------------------------------------------------
 # Compiled kernels
 # ---------------------------------------------------------------------------
@@ -397,14 +411,22 @@ def sea_velocity_at(x, z, t, omega, k, amp, phase, depth, r, den1, q):
 @njit(cache=True)
 def sea_u_at(x, z, t, omega, k, amp, phase, depth, r, den1, q):
     """The horizontal velocity u of :func:`sea_velocity_at` alone (m/s): what the relaxation zones and
-    open particles need, without the sines."""
+    open particles need, without the sines. Each cosine serves the surface (for the stretched level) and
+    the velocity: every zone particle sums all the components every step (200 components: 14.6 us a point
+    with the cosines taken twice, 5.4 us once, measured on one core)."""
     if r == 0.0:
         return 0.0
-    zs = wheeler_level(z, sea_eta_r(x, t, omega, k, amp, phase, r), depth)
+    n = omega.shape[0]
+    cos_th = np.empty(n)
+    s = 0.0
+    for i in range(n):
+        cos_th[i] = math.cos(k[i] * x - omega[i] * t - phase[i])
+        s += amp[i] * cos_th[i]
+    zs = wheeler_level(z, s * r, depth)
     u = 0.0
-    for i in range(omega.shape[0]):
+    for i in range(n):
         a, b = _exp_pair(k[i] * zs, q[i])
-        u += amp[i] * omega[i] * (a + b) / den1[i] * math.cos(k[i] * x - omega[i] * t - phase[i])
+        u += amp[i] * omega[i] * (a + b) / den1[i] * cos_th[i]
     return u * r
 
 
@@ -447,6 +469,27 @@ def sea_dynamic_pressure_r(x, z, t, omega, k, amp, phase, depth, r, rho, g):
         a, b = _exp_pair(k[i] * zs, q)
         p += amp[i] * (a + b) / (1.0 + q) * math.cos(k[i] * x - omega[i] * t - phase[i])
     return rho * g * p * r
+
+
+@njit(cache=True)
+def sea_pressure_at(x, z, t, omega, k, amp, phase, depth, r, q, rho, g):
+    """:func:`sea_pressure_r` with q = exp(-2 k_i d) given (sea_depth_factors) and each cosine taken once
+    for the surface and the pressure: the open particles' pressure at the inflow, every step."""
+    n = omega.shape[0]
+    cos_th = np.empty(n)
+    s = 0.0
+    for i in range(n):
+        cos_th[i] = math.cos(k[i] * x - omega[i] * t - phase[i])
+        s += amp[i] * cos_th[i]
+    eta = s * r
+    if z > eta:
+        return 0.0
+    zs = wheeler_level(z, eta, depth)
+    p = 0.0
+    for i in range(n):
+        a, b = _exp_pair(k[i] * zs, q[i])
+        p += amp[i] * (a + b) / (1.0 + q[i]) * cos_th[i]
+    return max(-rho * g * z + rho * g * p * r, 0.0)
 
 
 @njit(cache=True)

@@ -2,8 +2,13 @@
 
 A wave is the tuple (height, period, depth, k, order, t_ramp, coeffs) that the compiled kernels take
 splatted: order 1 = Airy, 2 = second-order Stokes (engine.waves.stokes, coeffs unused), STREAM = the
-stream-function wave (engine.waves.stream, coeffs = [c, R, E_1..E_N, B_1..B_N], k its own wavenumber).
+stream-function wave (engine.waves.stream, coeffs = [c, R, E_1..E_N, B_1..B_N], k its own wavenumber),
+IRREGULAR = a sea of N linear components (engine.waves.irregular, Wheeler-stretched; coeffs =
+pack_sea(components), height and period Hs and Tp, k the peak's linear wavenumber).
 Every field is multiplied by the start-up ramp, as in engine.waves.stokes.
+The boundary's kernels (engine.boundary.relaxation, open_zone) inline these; numba's on-disk cache checks
+only the file of the function it compiled, so a change of the dispatch here reaches them only with a change
+of their files or a cleared cache.
 """
 
 import math
@@ -11,12 +16,16 @@ import math
 import numpy as np
 from numba import njit
 
-from . import stream
-from .stokes import (G, STREAM_ORDER, eta, eta_r, pressure_r, ramp, theory_order, u_depth_factors, u_velocity_at,
-                     velocity, wavenumber)
+from . import irregular, stream
+from .irregular import sea_eta_r, sea_pressure_at, sea_u_at, sea_velocity_at
+from .stokes import (G, STREAM_ORDER, eta, eta_r, pressure_r, ramp, stokes_volume_flux, theory_order,
+                     u_depth_factors, u_velocity_at, velocity, wavenumber)
 
 STREAM = STREAM_ORDER
 """The order code of the stream-function theory (engine.waves.stream)."""
+
+IRREGULAR = 10
+"""The order code of an irregular sea (engine.waves.irregular): coeffs = pack_sea(components)."""
 
 NO_COEFFS = np.zeros(1)
 NO_COEFFS.setflags(write=False)  # read-only like stream.solve's coefficients: one compiled specialisation
@@ -96,11 +105,61 @@ def wave_model(height: float, period: float, depth: float, theory, g: float = G)
     return wavenumber(period, depth, g), order, NO_COEFFS
 
 
+def sea_components(spec_wave, depth: float, g: float = G) -> irregular.Components:
+    """The components of an irregular wave (engine.case.WaveSpec with theory irregular) at depth d (m)."""
+    w = spec_wave
+    if w.spectrum == "table":
+        return irregular.table_components([c.frequency for c in w.table], [c.amplitude for c in w.table],
+                                          [c.phase for c in w.table], depth, g)
+    if w.spectrum == "focused":
+        return irregular.focused_components(w.crest, w.tp, depth, w.focus_x, w.focus_t, w.components, "jonswap",
+                                            w.gamma, w.f_min, w.f_max, g)
+    return irregular.random_components(w.hs, w.tp, depth, w.components, w.seed, w.spectrum, w.gamma, w.f_min,
+                                       w.f_max, g)
+
+
+def pack_sea(comp: irregular.Components) -> np.ndarray:
+    """The coeffs of an IRREGULAR wave, one read-only float64 array [N, omega(N), k(N), amp(N), phase(N),
+    den1(N), q(N)]: the components and their depth factors (irregular.sea_depth_factors), computed once."""
+    den1, q = irregular.sea_depth_factors(comp.k, comp.depth)
+    out = np.concatenate(([float(comp.omega.size)], comp.omega, comp.k, comp.amp, comp.phase, den1, q))
+    out.setflags(write=False)
+    return out
+
+
+def unpack_sea(coeffs: np.ndarray) -> tuple:
+    """(omega, k, amp, phase) of pack_sea's array: the arrays irregular's kernels take (kernel_args)."""
+    n = int(coeffs[0])
+    return tuple(coeffs[1 + j * n: 1 + (j + 1) * n] for j in range(4))
+
+
 def wave_tuple(spec_wave, depth: float, g: float = G) -> tuple:
     """The splattable tuple of a case's wave (engine.case.WaveSpec) in water of depth d."""
     w = spec_wave
+    if w.theory == "irregular":
+        coeffs = pack_sea(sea_components(w, depth, g))
+        return (w.height, w.period, depth, wavenumber(w.period, depth, g), IRREGULAR, w.ramp_periods * w.period,
+                coeffs)
     k, order, coeffs = wave_model(w.height, w.period, depth, w.theory, g)
     return (w.height, w.period, depth, k, order, w.ramp_periods * w.period, coeffs)
+
+
+def volume_flux(wave: tuple, g: float = G) -> float:
+    """The wave's mean (Stokes) volume flux in m^2/s per metre of crest: g H^2 / (8 c) of a regular wave
+    (engine.waves.stokes.stokes_volume_flux), the sum over a sea's components (irregular.sea_volume_flux)."""
+    height, period, depth, _, order, _, coeffs = wave
+    if order == IRREGULAR:
+        omega, k, amp, _ = unpack_sea(coeffs)
+        return irregular.sea_volume_flux(omega, k, amp, g)
+    return stokes_volume_flux(height, period, depth, g)
+
+
+@njit(cache=True, inline="always")
+def _sea(coeffs):
+    """The views (omega, k, amp, phase, den1, q) of pack_sea's array."""
+    n = int(coeffs[0])
+    return (coeffs[1:1 + n], coeffs[1 + n:1 + 2 * n], coeffs[1 + 2 * n:1 + 3 * n], coeffs[1 + 3 * n:1 + 4 * n],
+            coeffs[1 + 4 * n:1 + 5 * n], coeffs[1 + 5 * n:1 + 6 * n])
 
 
 @njit(cache=True)
@@ -143,6 +202,9 @@ def wave_eta(x, t, height, period, depth, k, order, t_ramp, coeffs):
 @njit(cache=True)
 def wave_eta_r(x, t, height, period, depth, k, order, r, coeffs):
     """:func:`wave_eta` with the ramp factor r given (:func:`front_ramp`)."""
+    if order == IRREGULAR:
+        om, kk, amp, ph, _, _ = _sea(coeffs)
+        return sea_eta_r(x, t, om, kk, amp, ph, r)
     if order != STREAM:
         return eta_r(x, t, height, period, depth, k, order, r)
     theta = k * x - 2.0 * math.pi / period * t
@@ -162,6 +224,9 @@ def front_ramp(x, t, t_ramp, x0, inv_c):
 @njit(cache=True)
 def wave_velocity(x, z, t, height, period, depth, k, order, t_ramp, coeffs):
     """Orbital velocity (u, w) in m/s at x, z (m, up from still water), time t."""
+    if order == IRREGULAR:
+        om, kk, amp, ph, den1, q = _sea(coeffs)
+        return sea_velocity_at(x, z, t, om, kk, amp, ph, depth, ramp(t, t_ramp), den1, q)
     if order != STREAM:
         return velocity(x, z, t, height, period, depth, k, order, t_ramp)
     r = ramp(t, t_ramp)
@@ -182,7 +247,7 @@ def wave_u_factors(t, depth, k, order, t_ramp):
     ramp at t and, for Airy and Stokes, the depth factors (engine.waves.stokes.u_depth_factors). Taking
     them out of a zone's loop halved its cost (measured on the relaxation zones)."""
     r = ramp(t, t_ramp)
-    if order == STREAM:
+    if order == STREAM or order == IRREGULAR:  # a sea's depth factors are packed in its coeffs
         return r, 1.0, 0.0
     den1, q = u_depth_factors(k, depth)
     return r, den1, q
@@ -193,6 +258,9 @@ def wave_u_at(x, z, t, height, period, depth, k, order, coeffs, r, den1, q):
     """wave_u at (x, z) with (r, den1, q) = wave_u_factors(t, depth, k, order, t_ramp)."""
     if r == 0.0:
         return 0.0
+    if order == IRREGULAR:
+        om, kk, amp, ph, den1c, qc = _sea(coeffs)
+        return sea_u_at(x, z, t, om, kk, amp, ph, depth, r, den1c, qc)
     if order != STREAM:
         return u_velocity_at(x, z, t, height, period, k, order, r, den1, q)
     u, _ = _stream_uw(k * x - 2.0 * math.pi / period * t, z, depth, k, coeffs)
@@ -208,6 +276,9 @@ def wave_pressure(x, z, t, height, period, depth, k, order, t_ramp, coeffs, rho,
 @njit(cache=True)
 def wave_pressure_r(x, z, t, height, period, depth, k, order, r, coeffs, rho, g):
     """:func:`wave_pressure` with the ramp factor r given (:func:`front_ramp`)."""
+    if order == IRREGULAR:
+        om, kk, amp, ph, _, q = _sea(coeffs)
+        return sea_pressure_at(x, z, t, om, kk, amp, ph, depth, r, q, rho, g)
     if order != STREAM:
         return pressure_r(x, z, t, height, period, depth, k, order, r, rho, g)
     if z > wave_eta_r(x, t, height, period, depth, k, order, r, coeffs):
