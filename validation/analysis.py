@@ -1,7 +1,7 @@
 """Turn a simulation result into the metrics of summary.json (method.md section 6).
 
-`analyse(spec, result)` returns a flat dict: every metric a later issue adds is a
-key here, None (with a `<key>_reason`) when it does not apply or cannot be computed.
+`analyse(spec, result)` returns a flat dict: every metric is a key here, None (with a
+`<key>_reason`) when it does not apply or cannot be computed; an irregular wave's are validation.sea's.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from engine.case import CaseSpec, analysis_start, layout
 from engine.waves.theory import choose_theory, wave_eta_series, wave_tuple
 from validation import metrics
 from validation.beach import reflected_arrival
+from validation.sea import sea_metrics
 
 METRIC_KEYS = ("mae_a", "mae_p", "n_extrema", "reflection_coefficient", "wave_height_m",
                "wave_height_ref_m", "water_level_drift_m", "mass_change_rel")
@@ -67,6 +68,9 @@ def theory_record(spec: CaseSpec) -> dict | None:
     if spec.scene == "still_water":
         return None
     w = spec.wave
+    if w.irregular:
+        return {"requested": "irregular", "used": "irregular", "spectrum": w.spectrum,
+                "reason": "linear components, Wheeler-stretched (engine.waves.irregular)"}
     if w.theory != "auto":
         return {"requested": w.theory, "used": w.theory, "reason": "as the case gives it"}
     pick = choose_theory(w.height, w.period, spec.water_depth)
@@ -88,6 +92,9 @@ def analyse(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, mass: np.ndarray
         out["mass_change_rel"] = float((mass[sel].mean() - mass[0]) / mass[0])
     if spec.scene == "still_water" or not spec.gauges:
         out["mae_a_reason"] = "no wave" if spec.scene == "still_water" else "no gauge"
+        return out
+    if spec.wave.irregular:
+        out.update(sea_metrics(spec, times, eta, eta_ref))
         return out
     w = spec.wave
     per_gauge = []

@@ -9,7 +9,8 @@ reads the checkpoint even where gauges.nc exists.
 
 Printed as one JSON object per run: the time reached, steps, wall time and particle-steps/s (checkpoint
 only), the summary's wave metrics (validation.analysis.analyse), MAE_a and MAE_p split into crests and
-troughs with their signs (validation.metrics.extrema_errors, in % of H/2 and of T), and for a beach the
+troughs with their signs (validation.metrics.extrema_errors, in % of H/2 and of T; for an irregular wave
+its spectral and focus figures, validation.sea, instead), and for a beach the
 run-up, the slope gauges' heights and mean levels with the set-down beside them (validation.beach.
 beach_metrics) from runup.csv or the checkpoint's run-up record; from a beach checkpoint also where the
 fluid mass sits against t = 0 (`mass_regions`: R1, the flat bottom, the wet and the dry slope, as kg/m and as
@@ -115,7 +116,12 @@ def summarise(run: dict) -> dict:
               "water_level_drift_m", "mass_change_rel", "mae_a_reason"):
         if a.get(k) is not None:
             out[k] = a[k]
-    if spec.scene != "still_water" and spec.gauges:
+    if spec.scene != "still_water" and spec.wave.irregular:
+        for k in ("hs_error", "tp_error", "spectral_error", "nrmse", "correlation", "reflection_coefficient_spectral",
+                  "focus_crest_ratio", "focus_time_error", "focus_place_error"):
+            if a.get(k) is not None:
+                out[k] = a[k]
+    elif spec.scene != "still_water" and spec.gauges:  # a regular wave's crests and troughs
         ref = reference_series(spec, times)
         split = {}
         for g, gauge in enumerate(spec.gauges):

@@ -14,10 +14,11 @@ from engine.case import CaseSpec
 
 
 def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso: str, versions: dict,
-                   mass=None, particles=None) -> xr.Dataset:
+                   mass=None, particles=None, spectra=None) -> xr.Dataset:
     """The gauges (eta, eta_ref), the probes (pressure) and, when given, the tank's fluid mass and the
     particle count at each sample time (`fluid_mass`, `particles`), so the mass change can be
-    recomputed and plotted from the file alone."""
+    recomputed and plotted from the file alone; an irregular sea's gauge spectra and target density
+    (`spectrum`, `spectrum_target`, on `frequency`) from validation.sea.gauge_spectra."""
     g_names = [g.name for g in spec.gauges]
     p_names = [p.name for p in spec.probes]
     series = {}
@@ -28,8 +29,19 @@ def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso:
         series["particles"] = ("time", np.asarray(particles, dtype=np.int32).reshape(len(times)), {
             "units": "1",
             "long_name": "particles in the simulation (wall ghosts and open particles included, as summary.json counts them)"})
+    spectral = {}
+    if spectra is not None:
+        spectral = {
+            "spectrum": (("frequency", "gauge"), np.asarray(spectra["S"], dtype=np.float64), {
+                "units": "m2 s", "coordinates": "x",
+                "long_name": "Welch spectral density of the free-surface elevation over the gauge's analysis "
+                             "window (missing where the window is shorter than two peak periods)"}),
+            "spectrum_target": ("frequency", np.asarray(spectra["S_target"], dtype=np.float64), {
+                "units": "m2 s", "long_name": "target spectral density of the generated sea"}),
+        }
     ds = xr.Dataset(
         data_vars={
+            **spectral,
             "eta": (("time", "gauge"), np.asarray(eta, dtype=np.float64).reshape(len(times), len(g_names)), {
                 "units": "m", "long_name": "free-surface elevation above still water level",
                 "standard_name": "sea_surface_height_above_mean_sea_level", "coordinates": "x"}),
@@ -46,6 +58,8 @@ def gauges_dataset(spec: CaseSpec, times, eta, eta_ref, pressure, run_start_iso:
                 "long_name": "simulated time since the start of the run", "axis": "T"}),
             "gauge": ("gauge", np.array(g_names, dtype=object), {"cf_role": "timeseries_id", "long_name": "wave gauge name"}),
             "probe": ("probe", np.array(p_names, dtype=object), {"long_name": "pressure probe name"}),
+            **({"frequency": ("frequency", np.asarray(spectra["f"], dtype=np.float64), {
+                "units": "Hz", "long_name": "frequency of the spectral estimate"})} if spectra is not None else {}),
             "x": ("gauge", np.array([g.x for g in spec.gauges], dtype=np.float64), {
                 "units": "m", "long_name": "gauge position from the inflow boundary", "axis": "X"}),
             "probe_x": ("probe", np.array([p.x for p in spec.probes], dtype=np.float64), {"units": "m", "long_name": "probe x"}),

@@ -16,6 +16,7 @@ import engine
 from engine.case import CaseSpec, case_warnings, resolve_case
 from engine.simulation import Simulation
 from validation.analysis import analyse, reference_series, reflection_gauges
+from validation.sea import MF_GAUGES, gauge_spectra, is_group, is_sea, mf_gauges
 from workflows import checkpoints, fault_injection
 from workflows.netcdf import gauges_dataset, write_atomic_bytes, write_netcdf_atomic
 from workflows.specs import to_yaml
@@ -32,18 +33,23 @@ def versions() -> dict:
             "xarray": xarray.__version__, "python": platform.python_version()}
 
 
-ANALYSIS_GAUGES = ("kr_a", "kr_b")
+ANALYSIS_GAUGES = ("kr_a", "kr_b", *MF_GAUGES)
 
 
 def with_analysis_gauges(spec: CaseSpec) -> CaseSpec:
-    """Add the reflection gauge pair (kr_a, kr_b) a wave case needs when it has none."""
+    """Add the reflection gauges a wave case needs when it has none: the pair kr_a, kr_b (Goda-Suzuki) of a
+    regular wave, the three mf_a, mf_b, mf_c (Mansard-Funke) of a random or tabled sea; a focused group
+    needs none."""
     names = {g.name for g in spec.gauges}
-    pairs = reflection_gauges(spec)
-    if not pairs or set(ANALYSIS_GAUGES) <= names:
+    if is_sea(spec):
+        add = [] if is_group(spec) or names & set(MF_GAUGES) else mf_gauges(spec)
+    else:
+        pairs = reflection_gauges(spec)
+        add = [] if not pairs or {"kr_a", "kr_b"} <= names else list(zip(("kr_a", "kr_b"), pairs[0]))
+    if not add:
         return spec
-    xa, xb = pairs[0]
     data = spec.model_dump(mode="json")
-    data["gauges"] = data["gauges"] + [{"name": "kr_a", "x": round(xa, 6)}, {"name": "kr_b", "x": round(xb, 6)}]
+    data["gauges"] = data["gauges"] + [{"name": n, "x": round(x, 6)} for n, x in add]
     return resolve_case(data)
 
 
@@ -167,7 +173,7 @@ def run_case(spec: CaseSpec, out_dir: str | Path, progress: Callable[[dict], Non
     }
     summary = _clean(summary)
     ds = gauges_dataset(spec, res.times, res.eta, eta_ref, res.pressure, started.isoformat(), summary["versions"],
-                        mass=res.mass, particles=res.n_particles)
+                        mass=res.mass, particles=res.n_particles, spectra=gauge_spectra(spec, res.times, res.eta))
     write_netcdf_atomic(ds, out / "gauges.nc")
     write_atomic_bytes(out / "case.yaml", to_yaml(spec).encode())
     write_atomic_bytes(out / "summary.json", (json.dumps(summary, indent=2) + "\n").encode())
