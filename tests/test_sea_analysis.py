@@ -107,3 +107,39 @@ def test_the_gauges_file_holds_the_spectra_and_passes_cf(tmp_path):
     assert cf_errors(tmp_path / "gauges.nc", tmp_path) == []
     regular = builtin_spec("paper-stokes")
     assert gauge_spectra(regular, times, eta[:, :1]) is None
+
+
+def test_a_seeds_campaign_gives_each_figures_mean_and_spread(tmp_path):
+    """kind seeds runs the sea at each wave.seed; the report gives each spectral figure's mean and spread
+    over the seeds (here over synthetic records of the linear target, one sea per seed), campaign.nc has a
+    seed dimension, and a regular wave or a single seed is refused."""
+    import json
+
+    from validation.analysis import analyse
+    from workflows.campaigns import expand, load_campaign, write_outputs
+    from workflows.specs import SpecError
+
+    campaign = load_campaign({"name": "seeds", "kind": "seeds", "case": "jonswap", "seeds": [0, 1, 2],
+                              "dx": [0.04]})
+    runs = expand(campaign)
+    assert [label for label, _ in runs] == [{"seed": 0}, {"seed": 1}, {"seed": 2}]
+    assert [spec.wave.seed for _, spec in runs] == [0, 1, 2] and runs[0][1].resolution.dx == 0.04
+    rows = []
+    for label, spec in runs:
+        times, eta = _synthetic(spec)
+        summary = {"status": "completed", **analyse(spec, times, eta, np.ones(times.size))}
+        rows.append({"label": label, "key": str(label["seed"]), "spec": spec, "dx": 0.04, "method": spec.boundary,
+                     "status": "completed", "reason": None, "summary": summary, "computed": True})
+    res = write_outputs(campaign, rows, tmp_path / "out")
+    table = {line["figure"]: line for line in json.loads((tmp_path / "out" / "report.json").read_text())
+             ["analysis"]["seeds"]}
+    hs = [r["summary"]["hs_error"] for r in rows]
+    assert table["hs_error"]["n"] == 3 and table["hs_error"]["mean"] == pytest.approx(np.mean(hs))
+    assert table["hs_error"]["spread"] == pytest.approx(np.std(hs, ddof=1)) and table["hs_error"]["spread"] > 0
+    assert table["nrmse"]["mean"] == pytest.approx(0.0, abs=1e-12)
+    assert "Seeds: each figure" in (tmp_path / "out" / "report.html").read_text()
+    assert res.dataset["hs_error"].dims == ("seed",) and list(res.dataset["seed"].values) == [0, 1, 2]
+    with pytest.raises(SpecError, match="wave.seed"):
+        expand(load_campaign({"kind": "seeds", "case": "paper-stokes", "seeds": [0, 1]}))
+    with pytest.raises(SpecError, match="at least two seeds"):
+        load_campaign({"kind": "seeds", "case": "jonswap", "seeds": [0]})

@@ -11,6 +11,7 @@ The GCI itself is validation.metrics.gci (Roache, Celik et al. 2008).
 from __future__ import annotations
 
 import math
+import statistics
 from typing import Iterable
 
 import numpy as np
@@ -180,6 +181,25 @@ def wave_table(rows: list[dict]) -> list[dict]:
             "mass_change_rel": s.get("mass_change_rel"),
             "theory": (s.get("wave_theory") or {}).get("used"),
         })
+    return table
+
+
+SEED_FIGURES = ("hs_error", "tp_error", "spectral_error", "spectral_error_linear", "nrmse", "correlation",
+                "reflection_coefficient_spectral", "reflection_coefficient_spectral_linear", "mass_change_rel")
+"""The figures of a sea (validation.sea, summary.json's top level) a seeds campaign gives over its seeds."""
+
+
+def seed_table(rows: list[dict]) -> list[dict]:
+    """One line per figure of SEED_FIGURES over the completed runs of a seeds campaign: n, the mean, the
+    spread (sample standard deviation, ddof 1), the least and the largest (None where no run gave it)."""
+    table = []
+    for key in SEED_FIGURES:
+        vals = [number((r.get("summary") or {}).get(key)) for r in rows if r.get("status") == "completed"]
+        vals = [v for v in vals if math.isfinite(v)]
+        n = len(vals)
+        table.append({"figure": key, "n": n, "mean": sum(vals) / n if n else None,
+                      "spread": statistics.stdev(vals) if n > 1 else None,
+                      "min": min(vals) if n else None, "max": max(vals) if n else None})
     return table
 
 

@@ -114,7 +114,7 @@ def render_html(data: dict, images: dict[str, bytes] | None = None, captions: di
         title=data.get("title"), style=(TEMPLATES / "report.css").read_text(), campaign=data.get("campaign", {}),
         runs=data.get("runs", []), counts=", ".join(f"{n} {k}" for k, n in (data.get("outcomes") or {}).items()),
         run_columns=RUN_COLUMNS, wave_columns=WAVE_COLUMNS, conv=analysis.get("gci"),
-        waves=analysis.get("waves"), fit=analysis.get("error_fit"),
+        waves=analysis.get("waves"), seeds=analysis.get("seeds"), fit=analysis.get("error_fit"),
         figures=[(name, base64.b64encode(svg).decode("ascii"), captions.get(name, name)) for name, svg in images.items()],
         thresholds=thr, thresholds_text=", ".join(f"{k} = {v:g}" for k, v in thr.items()),
         help_text="; ".join(f"{k}: {v}" for k, v in (data.get("outcome_help") or {}).items()),

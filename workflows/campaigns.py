@@ -8,7 +8,9 @@ Three kinds (`CampaignSpec.kind`):
 - ``stability``: the grid over exactly two dotted keys, ``grid: {numerics.cfl: [...], wave.height: [...]}``;
 - ``waves``: named cases, ``waves: {name: {dotted overrides}}`` on the base case, optionally each in a tank
   whose fluid zone is ``fluid_wavelengths`` of its own wavelengths long, with gauges
-  ``gauges_per_wavelength`` to a wavelength across it (a wave matrix).
+  ``gauges_per_wavelength`` to a wavelength across it (a wave matrix);
+- ``seeds``: an irregular sea (wave.theory irregular) at each random-phase seed in ``seeds``
+  (wave.seed), the report giving each spectral figure's mean and spread over them.
 
 `run_campaign` submits every run not yet in the store, waits (reporting progress),
 and writes campaign.nc, report.json, report.html and the figures into the
@@ -34,7 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 import engine
 import validation
-from engine.case import NAME_PATTERN, CaseSpec, format_validation_error, layout
+from engine.case import NAME_PATTERN, SPECTRUM_FIELDS, CaseSpec, format_validation_error, layout
 from validation import charts, convergence, report
 from workflows.netcdf import write_atomic_bytes, write_netcdf_atomic
 from workflows.specs import SpecError, load_case_data, read_mapping_file, resolve
@@ -43,7 +45,8 @@ from workflows.store import Store
 BOUNDARY_VARIANTS = ("open_relaxation", "relaxation_only", "open_only")
 DEFAULT_DX = (0.04, 0.02, 0.01)
 # Label keys that have a short dimension name in campaign.nc; other dotted keys use '.' -> '_'.
-DIM_NAMES = {"resolution.dx": "dx", "boundary": "method", "dx": "dx", "method": "method"}
+DIM_NAMES = {"resolution.dx": "dx", "boundary": "method", "dx": "dx", "method": "method", "wave.seed": "seed",
+             "seed": "seed"}
 UNITS = {"dx": "m", "h": "m", "c0": "m s-1", "nu": "m2 s-1", "t_end": "s", "dt_mean": "s",
          "particle_steps_per_s": "s-1", "mae_a": "1", "mae_p": "1", "mass_change_rel": "1",
          "reflection_coefficient": "1"}
@@ -69,7 +72,7 @@ class CampaignSpec(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     name: str = Field("campaign", pattern=NAME_PATTERN)
-    kind: Literal["resolution", "methods", "stability", "waves"] = "resolution"
+    kind: Literal["resolution", "methods", "stability", "waves", "seeds"] = "resolution"
     case: str | dict[str, Any]
     set: dict[str, Any] = Field(default_factory=dict)
     dx: list[float] | None = None
@@ -82,7 +85,22 @@ class CampaignSpec(BaseModel):
         None, ge=0.5, le=20, description="waves: tank.length makes the fluid zone this many wavelengths long")
     gauges_per_wavelength: int | None = Field(
         None, ge=2, le=16, description="waves: gauges L/n apart across the fluid zone (they replace the case's)")
+    seeds: list[int] | None = Field(
+        None, description="seeds: the random-phase seeds (wave.seed) of an irregular sea, one run each")
     thresholds: Thresholds = Thresholds()
+
+    @field_validator("seeds")
+    @classmethod
+    def _seeds(cls, v):
+        if v is None:
+            return v
+        if len(v) < 2:
+            raise ValueError("give at least two seeds: the spread needs them")
+        if any(isinstance(x, bool) or x < 0 for x in v):
+            raise ValueError("every seed must be a non-negative integer")
+        if len(set(v)) != len(v):
+            raise ValueError("seeds must be distinct")
+        return v
 
     @field_validator("dx")
     @classmethod
@@ -142,6 +160,11 @@ class CampaignSpec(BaseModel):
             for key in ("waves", "fluid_wavelengths", "gauges_per_wavelength"):
                 if getattr(self, key) is not None:
                     raise ValueError(f"{key}: only a waves campaign takes it, this one is '{self.kind}'")
+        if (self.kind == "seeds") != (self.seeds is not None):
+            raise ValueError("seeds: a seeds campaign needs its seeds" if self.kind == "seeds"
+                             else f"seeds: only a seeds campaign takes them, this one is '{self.kind}'")
+        if self.kind == "seeds" and self.dx and len(self.dx) > 1:
+            raise ValueError("dx: a seeds campaign runs at one dx")
         return self
 
     def dx_values(self) -> list[float] | None:
@@ -209,6 +232,9 @@ def _points(campaign: CampaignSpec) -> list[tuple[dict, dict]]:
                 for m in campaign.methods for dx in dxs]
     if campaign.kind == "waves":
         return [({"wave": name}, {"name": name, **over}) for name, over in campaign.waves.items()]
+    if campaign.kind == "seeds":
+        extra = {} if dxs is None else {"resolution.dx": dxs[0]}
+        return [({"seed": seed}, {"wave.seed": seed, **extra}) for seed in campaign.seeds]
     keys = list(campaign.grid)
     return [(dict(zip(keys, combo)), dict(zip(keys, combo)))
             for combo in itertools.product(*(campaign.grid[k] for k in keys))]
@@ -248,6 +274,9 @@ def expand(campaign: CampaignSpec) -> list[tuple[dict, CaseSpec]]:
                 spec = resolve(copy.deepcopy(base), {**campaign.set, **overrides})
         except SpecError as e:
             raise SpecError(f"run {_label_text(label)}: {e}") from None
+        if campaign.kind == "seeds" and not (spec.wave.irregular and "seed" in SPECTRUM_FIELDS[spec.wave.spectrum]):
+            raise SpecError(f"run {_label_text(label)}: wave.seed: a seeds campaign needs a random-phase sea "
+                            "(wave.theory irregular, spectrum jonswap or pierson_moskowitz)")
         out.append((label, spec))
     return out
 
@@ -262,6 +291,8 @@ def dimensions(campaign: CampaignSpec) -> list[tuple[str, list]]:
         return dims + [("dx", dxs)] if dxs is not None and len(dxs) > 1 else dims
     if campaign.kind == "waves":
         return [("wave", list(campaign.waves))]
+    if campaign.kind == "seeds":
+        return [("seed", list(campaign.seeds))]
     return [(k, list(v)) for k, v in campaign.grid.items()]
 
 
@@ -562,6 +593,8 @@ def _analysis(campaign: CampaignSpec, rows: list[dict]) -> dict:
         return out
     if campaign.kind == "waves":
         return {"mae": convergence.mae_table(rows), "waves": convergence.wave_table(rows)}
+    if campaign.kind == "seeds":
+        return {"seeds": convergence.seed_table(rows)}
     return {"mae": convergence.mae_table(rows)}
 
 
