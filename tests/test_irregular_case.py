@@ -205,3 +205,25 @@ def test_a_coarse_sea_runs_without_divergence(coarse_sea):
     assert ref[late].std() > 0.01
     assert 0.5 < res.eta[late, 0].std() / ref[late].std() < 1.5
     assert np.corrcoef(res.eta[late, 0], ref[late])[0, 1] > 0.7
+
+
+def test_the_api_takes_a_sea_and_names_the_field_of_a_bad_one(tmp_path):
+    from fastapi.testclient import TestClient
+
+    from service.core.config import Settings
+    from service.main import create_app
+
+    s = Settings(data_dir=tmp_path, max_queued_per_client=1000)
+    with TestClient(create_app(s, start_runner=False), raise_server_exceptions=False,
+                    base_url="http://127.0.0.1") as c:
+        # the case runs 160 s, past the service's default limit of 120 s of simulated time
+        r = c.post("/api/runs", json={"case": "jonswap", "set": {"resolution.dx": 0.04, "wave.seed": 3,
+                                                                "duration": 10.0}})
+        assert r.status_code == 202, r.text
+        wave = c.get(r.json()["url"]).json()["spec"]["wave"]
+        assert (wave["theory"], wave["seed"], wave["components"]) == ("irregular", 3, 300)
+        r = c.post("/api/runs", json={"case": "jonswap", "set": {"wave.hs": 0.35}})
+        assert r.status_code == 422, r.text
+        assert "wave.hs" in r.json()["detail"][0]["msg"]
+        r = c.post("/api/runs", json={"case": "jonswap", "set": {"wave.components": "many"}})
+        assert r.status_code == 422 and r.json()["detail"][0]["loc"][-2:] == ["wave", "components"], r.text

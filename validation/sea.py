@@ -153,6 +153,8 @@ def sea_metrics(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, eta_ref: np.
         return out
     sp = gauge_spectra(spec, times, eta)
     if sp is None:
+        out["gauges"] = {g.name: None for g in spec.gauges}
+        out["spectral_error"] = None
         out["spectral_error_reason"] = "no gauge has an analysis window of two peak periods"
         return out
     f, S, st = sp["f"], sp["S"], sp["S_target"]
