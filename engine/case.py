@@ -107,7 +107,8 @@ class WaveSpec(_Strict):
         "auto", description="Wave theory of the generated wave and of the gauges' reference: airy, stokes2, "
         "stream_function (Rienecker-Fenton), or auto: the lowest order within 1 % of H in surface and 0.25 % "
         "in celerity of the stream function for this H, T, d (summary.json's wave_theory says which and why); "
-        "irregular: a linear sea or focused group of components (wave.spectrum), Wheeler-stretched.")
+        "irregular: a linear sea or focused group of components (wave.spectrum), Wheeler-stretched, in scene "
+        "wave_tank.")
     height: PosFloat = Field(0.1, description="Wave height H, crest to trough, in m (a regular wave; for an "
                              "irregular one it is set from the sea, see above).")
     period: PosFloat = Field(1.2, description="Wave period T in s (a regular wave; for an irregular one the "
@@ -510,6 +511,9 @@ class CaseSpec(_Strict):
                     check_wave(H, self.wave.period, d, theory, self.allow_outside_validity)
                 except ValueError as e:
                     raise ValueError(f"wave: {e}") from None
+        if self.scene == "beach" and self.wave.irregular:
+            raise ValueError("wave.theory: an irregular wave runs in scene wave_tank; a beach's run-up and shoaling "
+                             "analysis is a regular wave's")
         if self.scene == "beach" and self.beach is None:
             raise ValueError("beach: required for scene 'beach' (e.g. {slope: 0.1667, toe_distance: 1.0})")
         if self.scene == "beach" and self.boundary == "relaxation_only":

@@ -64,6 +64,8 @@ def test_a_table_and_a_focused_group_set_their_height_and_period():
     ({**FOCUSED, "wave.focus_x": 4.0, "wave.focus_t": 3.0}, "wave.focus_t"),
     ({**FOCUSED, "wave.crest": 0.2, "wave.focus_x": 4.0, "wave.focus_t": 30.0}, "wave.crest"),  # 2 A > Miche
     ({"wave.spectrum": "focused", "wave.crest": 0.05, "wave.focus_x": 4.0, "wave.focus_t": 30.0}, "wave.hs"),
+    ({"scene": "beach", "beach": {"slope": 0.1667, "toe_distance": 1.0}, "tank.relaxation_length": 2.5},
+     "wave.theory"),
 ])
 def test_a_bad_sea_is_refused_naming_the_field(over, field):
     with pytest.raises(ValueError) as e:
