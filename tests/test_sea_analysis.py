@@ -47,6 +47,7 @@ def test_the_linear_target_itself_scores_as_the_target():
         assert r["spectral_error"] == pytest.approx(r["spectral_error_linear"], abs=1e-12)
         assert r["spectral_error"] < 0.3, name
         assert r["nrmse"] == pytest.approx(0.0, abs=1e-12) and r["correlation"] == pytest.approx(1.0)
+        assert r["hs_error_vs_linear"] == pytest.approx(0.0, abs=1e-12) and r["hs_linear_m"] == r["hs_m"]
         assert r["tm02_s"] < r["tm01_s"] < r["tp_s"]
     assert a["spectrum_resolution_hz"] < 0.1 / 1.4  # a tenth of fp at the most over 160 s
     # a bin's components off its centre frequency leak into the reflected fit: the estimate's floor

@@ -184,7 +184,7 @@ def wave_table(rows: list[dict]) -> list[dict]:
     return table
 
 
-SEED_FIGURES = ("hs_error", "tp_error", "spectral_error", "spectral_error_linear", "nrmse", "correlation",
+SEED_FIGURES = ("hs_error", "tp_error", "hs_error_vs_linear", "spectral_error", "spectral_error_linear", "nrmse", "correlation",
                 "reflection_coefficient_spectral", "reflection_coefficient_spectral_linear", "mass_change_rel")
 """The figures of a sea (validation.sea, summary.json's top level) a seeds campaign gives over its seeds."""
 

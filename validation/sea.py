@@ -2,7 +2,9 @@
 
 A random-phase or tabled sea is judged at each gauge by its spectrum over the gauge's analysis window
 (validation.analysis.gauge_window: after the ramp and the peak's travel to the gauge): Hs, Tp, Tm01, Tm02
-over the sea's frequency band, their errors against the target's, the spectral error over
+over the sea's frequency band, their errors against the target's and against the linear target series'
+own over the same window (hs_error_vs_linear: a short record's realisation departs from the target's Hs),
+the spectral error over
 [0.7 fp, 2 fp] (validation.spectra.spectral_error) against the target density, and the phase-resolved
 NRMSE and correlation against the linear target series at the gauge (the superposition the boundary
 imposes, validation.analysis.reference_series). `spectral_error_linear` is that linear series' own
@@ -177,6 +179,12 @@ def sea_metrics(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, eta_ref: np.
             r["spectral_error"] = spectra.spectral_error(f, S[:, g], st, tp)
             lin = spectra.spectral_estimate(dt, eta_ref[sel, g], resolution=1.0 / (sp["nper"] * dt))
             r["spectral_error_linear"] = spectra.spectral_error(lin["f"][:f.size], lin["S"][:f.size], st, tp)
+            # the linear target's own Hs and Tp over the window: a short record's realisation departs from the
+            # target's, and the tank's record is that realisation's
+            par_lin = spectra.spectral_parameters(lin["f"][:f.size], lin["S"][:f.size], fband)
+            r.update({"hs_linear_m": par_lin["hs"], "tp_linear_s": par_lin["tp"],
+                      "hs_error_vs_linear": par["hs"] / par_lin["hs"] - 1.0,
+                      "tp_error_vs_linear": par["tp"] / par_lin["tp"] - 1.0})
         except ValueError as e:
             r["spectral_error_reason"] = str(e)
         try:
@@ -188,7 +196,8 @@ def sea_metrics(spec: CaseSpec, times: np.ndarray, eta: np.ndarray, eta_ref: np.
     out["gauges"] = per_gauge
     out["spectrum_resolution_hz"] = sp["df"]
     out["target"] = {"hs_m": tgt["hs"], "tp_s": tp, "band_hz": [lo, hi]}
-    for key in ("hs_error", "tp_error", "spectral_error", "spectral_error_linear", "nrmse", "correlation"):
+    for key in ("hs_error", "tp_error", "hs_error_vs_linear", "tp_error_vs_linear", "spectral_error",
+                "spectral_error_linear", "nrmse", "correlation"):
         vals = [r[key] for r in per_gauge.values() if r is not None and r.get(key) is not None
                 and math.isfinite(r[key])]
         out[key] = float(np.mean(vals)) if vals else None
